@@ -1,4 +1,26 @@
-//! chrono-env: the particle world of the paper, its chronological tasks, and the one rollout loop.
+//! chrono-env: the particle world of the paper (original MPE `core.py` physics), its
+//! chronological tasks and reward, policies that need no learning, and the one rollout loop.
+//!
+//! No ML, no I/O. Every random draw comes from an RNG passed in by the caller.
+pub mod batch;
+pub mod env;
+pub mod error;
+pub mod params;
+pub mod physics;
 pub mod policy;
+pub mod rollout;
+pub mod scenario;
+pub mod scripted;
+pub mod state;
+pub mod task;
 
-pub use policy::Policy;
+pub use batch::BatchEnv;
+pub use env::{Env, EnvConfig};
+pub use error::EnvError;
+pub use params::{WorldParams, MAX_AGENTS, MIN_AGENTS};
+pub use policy::{Policy, RandomPolicy, ZeroPolicy};
+pub use rollout::{EpisodeStats, Flow, Observer, Rollout, Transition};
+pub use scenario::{obs_dim, ScenarioParams};
+pub use scripted::ScriptedPolicy;
+pub use state::WorldState;
+pub use task::{task_count, Split, Task};

@@ -11,3 +11,37 @@ pub trait Policy {
     /// Write the actions of all agents for the observations `obs` into `actions`.
     fn act(&mut self, obs: &[f32], actions: &mut [f32], rng: &mut ChaCha8Rng);
 }
+
+/// Stand still: no force on any agent (the "standing still" reference).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ZeroPolicy;
+
+impl Policy for ZeroPolicy {
+    fn act(&mut self, _obs: &[f32], actions: &mut [f32], _rng: &mut ChaCha8Rng) {
+        actions.fill(0.0);
+    }
+}
+
+/// Each action component uniform in [-1, 1) from the policy's RNG (the "random" reference).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RandomPolicy;
+
+impl Policy for RandomPolicy {
+    fn act(&mut self, _obs: &[f32], actions: &mut [f32], rng: &mut ChaCha8Rng) {
+        for a in actions.iter_mut() {
+            *a = crate::scenario::uniform_pm1(rng) as f32;
+        }
+    }
+}
+
+impl<P: Policy + ?Sized> Policy for &mut P {
+    fn act(&mut self, obs: &[f32], actions: &mut [f32], rng: &mut ChaCha8Rng) {
+        (**self).act(obs, actions, rng)
+    }
+}
+
+impl<P: Policy + ?Sized> Policy for Box<P> {
+    fn act(&mut self, obs: &[f32], actions: &mut [f32], rng: &mut ChaCha8Rng) {
+        (**self).act(obs, actions, rng)
+    }
+}

@@ -1,0 +1,87 @@
+//! A hand-written controller: the honest "what good looks like" reference for learned policies.
+//!
+//! It reads only what a learned actor reads (each agent's own observation) plus the task order:
+//! a PD law drives each agent to its landmark, a short-range repulsion keeps agents apart, and an
+//! agent whose precedent is still far from its own landmark holds back at the precedent's
+//! distance, so that it never gets the order penalty.
+
+use nalgebra::Vector2;
+use rand_chacha::ChaCha8Rng;
+
+use crate::policy::Policy;
+use crate::scenario::obs_dim;
+use crate::task::Task;
+
+type V2 = Vector2<f64>;
+
+/// Gains of the scripted controller. The defaults were chosen on training task 0, beta = 1,
+/// reset seeds 10_000..10_100 (never the evaluation seeds); see docs/implementation-details.md.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScriptedGains {
+    /// Action per metre of remaining distance.
+    pub kp: f64,
+    /// Action per m/s of velocity (damping term).
+    pub kd: f64,
+    /// Action of the repulsion at contact.
+    pub repulsion: f64,
+    /// Centre distance below which two agents repel each other, m.
+    pub safe_distance: f64,
+}
+
+impl Default for ScriptedGains {
+    fn default() -> Self {
+        ScriptedGains { kp: 3.0, kd: 0.6, repulsion: 2.0, safe_distance: 0.36 }
+    }
+}
+
+/// The scripted joint policy for one task (and its beta: with beta = 0 nobody holds back).
+#[derive(Debug, Clone)]
+pub struct ScriptedPolicy {
+    task: Task,
+    hold_back: bool,
+    gains: ScriptedGains,
+}
+
+impl ScriptedPolicy {
+    /// A controller for `task`; it holds agents back only when `beta > 0`.
+    pub fn new(task: Task, beta: f64) -> Self {
+        ScriptedPolicy { task, hold_back: beta > 0.0, gains: ScriptedGains::default() }
+    }
+    /// The same with explicit gains.
+    pub fn with_gains(task: Task, beta: f64, gains: ScriptedGains) -> Self {
+        ScriptedPolicy { task, hold_back: beta > 0.0, gains }
+    }
+}
+
+impl Policy for ScriptedPolicy {
+    fn act(&mut self, obs: &[f32], actions: &mut [f32], _rng: &mut ChaCha8Rng) {
+        let n = self.task.n_agents();
+        let d = obs_dim(n);
+        let g = self.gains;
+        for i in 0..n {
+            let o = &obs[i * d..(i + 1) * d];
+            let at = |c: usize| V2::new(o[c] as f64, o[c + 1] as f64);
+            let vel = at(0);
+            let landmark = |k: usize| at(4 + 2 * k);
+            let other = |j: usize| at(4 + 2 * n + 2 * (j - usize::from(j > i)));
+            let to_goal = landmark(i);
+            let dist = to_goal.norm();
+            // Hold back at the precedent's own distance to its landmark.
+            let hold = match self.task.precedent(i) {
+                Some(q) if self.hold_back => (landmark(q) - other(q)).norm(),
+                _ => 0.0,
+            };
+            let travel = if dist > hold && dist > 0.0 { to_goal * ((dist - hold) / dist) } else { V2::zeros() };
+            let mut a = travel * g.kp - vel * g.kd;
+            for j in (0..n).filter(|&j| j != i) {
+                let away = -other(j);
+                let r = away.norm();
+                if r < g.safe_distance && r > 0.0 {
+                    a += away * (g.repulsion * (g.safe_distance - r) / (g.safe_distance * r));
+                }
+            }
+            actions[2 * i] = a.x.clamp(-1.0, 1.0) as f32;
+            actions[2 * i + 1] = a.y.clamp(-1.0, 1.0) as f32;
+        }
+    }
+}
