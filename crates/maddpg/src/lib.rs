@@ -1,1 +1,29 @@
-//! placeholder
+//! MADDPG (Lowe et al. 2017; paper section 3.3.1, eq. 8-10) on candle: per-agent actors,
+//! centralized critics, soft-updated targets, a shared replay buffer, checkpoints, and a fast
+//! plain-f32 acting path. See `docs/maddpg-notes.md` for measurements and design choices.
+//!
+//! Determinism contract: with one thread (`RAYON_NUM_THREADS=1 CANDLE_NUM_THREADS=1`), the same
+//! seed, config and sequence of calls give bit-identical weights, updates and actions on the
+//! same machine. All randomness comes from `ChaCha8Rng` arguments; candle's RNG is never used.
+
+pub mod adam;
+pub mod checkpoint;
+pub mod config;
+pub mod error;
+mod kernels;
+pub mod learner;
+mod mlp;
+pub mod noise;
+pub mod params;
+pub mod replay;
+pub mod snapshot;
+
+pub use adam::AdamState;
+pub use checkpoint::Checkpoint;
+pub use config::MaddpgConfig;
+pub use error::{Error, Result};
+pub use learner::{soft_update, Maddpg, UpdateStats};
+pub use noise::{add_gaussian_noise, NoiseConfig};
+pub use params::{ParamLayout, ParamSpec};
+pub use replay::{Batch, ReplayBuffer, ACT_DIM};
+pub use snapshot::ActorSnapshot;

@@ -1,0 +1,374 @@
+//! Checkpoints: one safetensors file with every agent's actor and critic, their targets, the
+//! Adam moments and step counters, so training can resume exactly.
+//!
+//! Tensor names (all f32 unless noted, shapes from [`ParamLayout`]):
+//! `actor.fc{1,2,3}.{bias,weight}`, `critic.fc{1,2,3}.{bias,weight}` (online);
+//! the same prefixed by `target.`, `adam.m.` and `adam.v.`; `adam.step` and `updates`
+//! (i64, shape `[1]`). Weights are `[N, in, out]`, biases `[N, out]`. The header metadata
+//! records `format`, `n_agents`, `obs_dim`, `hidden` for humans; loading checks names and
+//! shapes against what the caller expects and fails with a typed error naming the file and
+//! the tensor.
+
+use std::collections::HashMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use safetensors::tensor::{Dtype, SafeTensorError, SafeTensors, TensorView};
+
+use crate::adam::AdamState;
+use crate::config::MaddpgConfig;
+use crate::error::{Error, Result};
+use crate::learner::Maddpg;
+use crate::params::ParamLayout;
+use crate::snapshot::ActorSnapshot;
+
+/// Value of the `format` metadata key.
+pub const FORMAT: &str = "chrono-maddpg/1";
+
+const PREFIXES: [&str; 4] = ["", "target.", "adam.m.", "adam.v."];
+
+/// Everything a checkpoint holds, as flat vectors in [`ParamLayout`] order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Checkpoint {
+    /// Sizes the checkpoint was checked against.
+    pub layout: ParamLayout,
+    /// Online actor+critic parameters.
+    pub online: Vec<f32>,
+    /// Target parameters.
+    pub target: Vec<f32>,
+    /// Adam moments and step count.
+    pub adam: AdamState,
+    /// Gradient updates done.
+    pub updates: u64,
+}
+
+fn f32_bytes(v: &[f32]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |source| Error::CheckpointIo { path: path.to_path_buf(), source }
+}
+
+/// Write `bytes` to `path` atomically: temp file in the same directory, fsync, rename, fsync dir.
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path.file_name().ok_or_else(|| Error::CheckpointIo {
+        path: path.to_path_buf(),
+        source: std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file path"),
+    })?;
+    let tmp = dir.join(format!(".{}.tmp", name.to_string_lossy()));
+    let mut f = std::fs::File::create(&tmp).map_err(io_err(&tmp))?;
+    f.write_all(bytes).map_err(io_err(&tmp))?;
+    f.sync_all().map_err(io_err(&tmp))?;
+    drop(f);
+    std::fs::rename(&tmp, path).map_err(io_err(path))?;
+    // Make the rename durable (best effort: not every platform can fsync a directory).
+    if let Ok(d) = std::fs::File::open(&dir) {
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
+
+fn tensor_desc(dtype: Dtype, shape: &[usize]) -> String {
+    format!("dtype {dtype:?} shape {shape:?}")
+}
+
+struct Reader<'a> {
+    path: &'a Path,
+    st: SafeTensors<'a>,
+}
+
+impl<'a> Reader<'a> {
+    fn new(path: &'a Path, bytes: &'a [u8]) -> Result<Self> {
+        let st = SafeTensors::deserialize(bytes)
+            .map_err(|e| Error::CheckpointFormat { path: path.to_path_buf(), reason: e.to_string() })?;
+        Ok(Self { path, st })
+    }
+
+    fn view(&self, name: &str, dtype: Dtype, shape: &[usize]) -> Result<TensorView<'a>> {
+        let t = self.st.tensor(name).map_err(|e| match e {
+            SafeTensorError::TensorNotFound(_) => {
+                Error::CheckpointMissingTensor { path: self.path.to_path_buf(), tensor: name.to_string() }
+            }
+            e => Error::CheckpointFormat { path: self.path.to_path_buf(), reason: format!("tensor `{name}`: {e}") },
+        })?;
+        if t.dtype() != dtype || t.shape() != shape {
+            return Err(Error::CheckpointTensor {
+                path: self.path.to_path_buf(),
+                tensor: name.to_string(),
+                expected: tensor_desc(dtype, shape),
+                got: tensor_desc(t.dtype(), t.shape()),
+            });
+        }
+        Ok(t)
+    }
+
+    /// Read tensors `specs[range]` with name prefix `prefix` into one flat vector.
+    fn flat(&self, layout: &ParamLayout, prefix: &str, range: std::ops::Range<usize>) -> Result<Vec<f32>> {
+        let mut out = Vec::new();
+        for s in &layout.specs[range] {
+            let t = self.view(&format!("{prefix}{}", s.name), Dtype::F32, &s.shape)?;
+            out.extend(t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])));
+        }
+        Ok(out)
+    }
+
+    fn scalar_i64(&self, name: &str) -> Result<i64> {
+        let t = self.view(name, Dtype::I64, &[1])?;
+        let b = t.data();
+        let v = i64::from_le_bytes([b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]]);
+        if v < 0 {
+            return Err(Error::CheckpointTensor {
+                path: self.path.to_path_buf(),
+                tensor: name.to_string(),
+                expected: "a count >= 0".into(),
+                got: v.to_string(),
+            });
+        }
+        Ok(v)
+    }
+}
+
+fn read_file(path: &Path) -> Result<Vec<u8>> {
+    std::fs::read(path).map_err(io_err(path))
+}
+
+impl Checkpoint {
+    /// Load and check a checkpoint for `n_agents` agents, `obs_dim` observation floats and
+    /// `hidden` units. Missing file, corrupt or truncated file, missing tensor, wrong dtype or
+    /// shape are typed errors naming the file (and the tensor).
+    pub fn load(path: impl AsRef<Path>, n_agents: usize, obs_dim: usize, hidden: usize) -> Result<Self> {
+        let path = path.as_ref();
+        let bytes = read_file(path)?;
+        let r = Reader::new(path, &bytes)?;
+        let layout = ParamLayout::new(n_agents, obs_dim, hidden);
+        let all = 0..layout.specs.len();
+        let online = r.flat(&layout, PREFIXES[0], all.clone())?;
+        let target = r.flat(&layout, PREFIXES[1], all.clone())?;
+        let m = r.flat(&layout, PREFIXES[2], all.clone())?;
+        let v = r.flat(&layout, PREFIXES[3], all)?;
+        let step = r.scalar_i64("adam.step")? as u64;
+        let updates = r.scalar_i64("updates")? as u64;
+        Ok(Self { layout, online, target, adam: AdamState { m, v, step }, updates })
+    }
+
+    /// Load only the online actors (what `chrono rollout` needs), checked like [`Checkpoint::load`].
+    pub fn load_actors(
+        path: impl AsRef<Path>,
+        n_agents: usize,
+        obs_dim: usize,
+        hidden: usize,
+    ) -> Result<ActorSnapshot> {
+        let path = path.as_ref();
+        let bytes = read_file(path)?;
+        let r = Reader::new(path, &bytes)?;
+        let layout = ParamLayout::new(n_agents, obs_dim, hidden);
+        let actor = r.flat(&layout, "", 0..crate::params::ix::CRITIC)?;
+        Ok(ActorSnapshot::from_flat(&layout, &actor))
+    }
+
+    /// Write atomically (temp file in the same directory, fsync, rename).
+    pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
+        save_parts(
+            path.as_ref(),
+            &self.layout,
+            [&self.online, &self.target, &self.adam.m, &self.adam.v],
+            self.adam.step,
+            self.updates,
+        )
+    }
+}
+
+fn save_parts(path: &Path, layout: &ParamLayout, flats: [&[f32]; 4], adam_step: u64, updates: u64) -> Result<()> {
+    let mut owned: Vec<(String, Dtype, Vec<usize>, Vec<u8>)> = Vec::new();
+    for (prefix, flat) in PREFIXES.iter().zip(flats) {
+        for s in &layout.specs {
+            owned.push((
+                format!("{prefix}{}", s.name),
+                Dtype::F32,
+                s.shape.clone(),
+                f32_bytes(&flat[s.offset..s.offset + s.len]),
+            ));
+        }
+    }
+    for (name, v) in [("adam.step", adam_step), ("updates", updates)] {
+        let v = i64::try_from(v).unwrap_or(i64::MAX);
+        owned.push((name.into(), Dtype::I64, vec![1], v.to_le_bytes().to_vec()));
+    }
+    let fmt_err = |e: SafeTensorError| Error::CheckpointFormat { path: path.to_path_buf(), reason: e.to_string() };
+    let mut views = Vec::with_capacity(owned.len());
+    for (name, dtype, shape, data) in &owned {
+        views.push((name.as_str(), TensorView::new(*dtype, shape.clone(), data).map_err(fmt_err)?));
+    }
+    let meta: HashMap<String, String> = [
+        ("format", FORMAT.to_string()),
+        ("n_agents", layout.n_agents.to_string()),
+        ("obs_dim", layout.obs_dim.to_string()),
+        ("hidden", layout.hidden.to_string()),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect();
+    let bytes = safetensors::tensor::serialize(views, Some(meta)).map_err(fmt_err)?;
+    write_atomic(path, &bytes)
+}
+
+impl Maddpg {
+    /// Save every agent's actor and critic, targets and Adam state (see [`Checkpoint`]).
+    pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
+        save_parts(
+            path.as_ref(),
+            self.layout(),
+            [self.params(), self.target_params(), &self.adam().m, &self.adam().v],
+            self.adam().step,
+            self.updates(),
+        )
+    }
+
+    /// Everything needed to resume, as a [`Checkpoint`] value.
+    pub fn to_checkpoint(&self) -> Checkpoint {
+        Checkpoint {
+            layout: self.layout().clone(),
+            online: self.params().to_vec(),
+            target: self.target_params().to_vec(),
+            adam: self.adam().clone(),
+            updates: self.updates(),
+        }
+    }
+
+    /// Rebuild a learner from a checkpoint (its hidden size must match `cfg.hidden`).
+    pub fn from_checkpoint(cfg: &MaddpgConfig, ckpt: Checkpoint) -> Result<Self> {
+        cfg.validate()?;
+        Maddpg::from_parts(cfg.clone(), ckpt.layout, ckpt.online, ckpt.target, Some(ckpt.adam), ckpt.updates)
+    }
+
+    /// Load a learner saved by [`Maddpg::save`] for `n_agents` agents of `obs_dim` floats, with
+    /// `cfg.hidden` units: exact resume (weights, targets, Adam moments, counters).
+    pub fn load(cfg: &MaddpgConfig, path: impl AsRef<Path>, n_agents: usize, obs_dim: usize) -> Result<Self> {
+        let ckpt = Checkpoint::load(path, n_agents, obs_dim, cfg.hidden)?;
+        Self::from_checkpoint(cfg, ckpt)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::replay::Batch;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn trained(n: usize, d: usize) -> (MaddpgConfig, Maddpg, Batch) {
+        let cfg = MaddpgConfig { hidden: 8, ..Default::default() };
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut m = cfg.init(n, d, &mut rng).unwrap();
+        let mut u = |len: usize| -> Vec<f32> { (0..len).map(|_| rng.random_range(-1.0..1.0)).collect() };
+        let b = Batch::from_rows(n, d, &u(8 * n * d), &u(8 * n * 2), &u(8 * n), &u(8 * n * d)).unwrap();
+        for _ in 0..3 {
+            m.update(&b).unwrap();
+        }
+        (cfg, m, b)
+    }
+
+    fn tmpdir(tag: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("chrono-maddpg-{tag}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    #[test]
+    fn round_trip_is_exact_and_resume_is_identical() {
+        let (cfg, mut m, b) = trained(3, 5);
+        let path = tmpdir("rt").join("ckpt.safetensors");
+        m.save(&path).unwrap();
+        let mut back = Maddpg::load(&cfg, &path, 3, 5).unwrap();
+        assert_eq!(back.to_checkpoint(), m.to_checkpoint());
+        assert_eq!(back.updates(), 3);
+        // No temp file left behind.
+        let names: Vec<_> = std::fs::read_dir(path.parent().unwrap()).unwrap().collect();
+        assert_eq!(names.len(), 1);
+        // Exact resume: the next update is bit-identical.
+        let (s1, s2) = (m.update(&b).unwrap(), back.update(&b).unwrap());
+        assert_eq!(s1, s2);
+        assert_eq!(m.to_checkpoint(), back.to_checkpoint());
+        // Actors only.
+        let snap = Checkpoint::load_actors(&path, 3, 5, 8).unwrap();
+        let fresh = Maddpg::load(&cfg, &path, 3, 5).unwrap().actor_snapshot();
+        assert_eq!(snap, fresh);
+    }
+
+    #[test]
+    fn missing_file_names_the_file() {
+        let path = tmpdir("missing").join("nope.safetensors");
+        let err = Checkpoint::load(&path, 3, 5, 8).unwrap_err();
+        assert!(matches!(err, Error::CheckpointIo { .. }), "{err:?}");
+        assert!(err.to_string().contains("nope.safetensors"), "{err}");
+    }
+
+    #[test]
+    fn truncated_file_is_a_format_error_naming_the_file() {
+        let (_, m, _) = trained(2, 4);
+        let path = tmpdir("trunc").join("t.safetensors");
+        m.save(&path).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        for cut in [0, 7, 100, bytes.len() / 2, bytes.len() - 1] {
+            std::fs::write(&path, &bytes[..cut]).unwrap();
+            let err = Checkpoint::load(&path, 2, 4, 8).unwrap_err();
+            assert!(matches!(err, Error::CheckpointFormat { .. }), "cut {cut}: {err:?}");
+            assert!(err.to_string().contains("t.safetensors"), "{err}");
+        }
+    }
+
+    #[test]
+    fn wrong_n_obs_or_hidden_names_the_tensor() {
+        let (_, m, _) = trained(3, 5);
+        let path = tmpdir("shape").join("s.safetensors");
+        m.save(&path).unwrap();
+        let err = Checkpoint::load(&path, 2, 5, 8).unwrap_err().to_string();
+        assert!(
+            err.contains("s.safetensors")
+                && err.contains("`actor.fc1.bias`")
+                && err.contains("[3, 8]")
+                && err.contains("[2, 8]"),
+            "{err}"
+        );
+        let err = Checkpoint::load(&path, 3, 5, 16).unwrap_err().to_string();
+        assert!(err.contains("`actor.fc1.bias`"), "{err}");
+        let err = Checkpoint::load(&path, 3, 6, 8).unwrap_err().to_string();
+        assert!(err.contains("`actor.fc1.weight`") && err.contains("[3, 6, 8]"), "{err}");
+        let cfg = MaddpgConfig::default(); // hidden 64 vs 8 in the file
+        assert!(Maddpg::load(&cfg, &path, 3, 5).is_err());
+    }
+
+    #[test]
+    fn missing_tensor_is_named() {
+        let (_, m, _) = trained(2, 4);
+        let path = tmpdir("miss").join("m.safetensors");
+        // Write every tensor but `target.critic.fc2.weight`.
+        let full = m.to_checkpoint();
+        let l = &full.layout;
+        let mut owned = Vec::new();
+        for s in &l.specs {
+            owned.push((s.name.clone(), s.shape.clone(), f32_bytes(&full.online[s.offset..s.offset + s.len])));
+            if s.name != "critic.fc2.weight" {
+                owned.push((
+                    format!("target.{}", s.name),
+                    s.shape.clone(),
+                    f32_bytes(&full.target[s.offset..s.offset + s.len]),
+                ));
+            }
+        }
+        let views: Vec<_> =
+            owned.iter().map(|(n, s, d)| (n.as_str(), TensorView::new(Dtype::F32, s.clone(), d).unwrap())).collect();
+        std::fs::write(&path, safetensors::tensor::serialize(views, None).unwrap()).unwrap();
+        let err = Checkpoint::load(&path, 2, 4, 8).unwrap_err();
+        assert!(matches!(err, Error::CheckpointMissingTensor { .. }), "{err:?}");
+        let msg = err.to_string();
+        assert!(msg.contains("m.safetensors") && msg.contains("`target.critic.fc2.weight`"), "{msg}");
+        // Actors alone are enough for acting.
+        assert!(Checkpoint::load_actors(&path, 2, 4, 8).is_ok());
+    }
+}

@@ -1,0 +1,174 @@
+//! `MaddpgConfig`: the learner's hyper-parameters as data. `init` builds the learner.
+//!
+//! Defaults follow openai/maddpg (`experiments/train.py`, `maddpg/trainer/maddpg.py`) unless noted.
+
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::learner::Maddpg;
+use crate::noise::NoiseConfig;
+
+/// Hyper-parameters of MADDPG (paper section 3.3.1, eq. 8-10). A TOML `[maddpg]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MaddpgConfig {
+    /// Units in each of the two hidden layers of every actor and critic. Default 64
+    /// (paper section 4.3; openai/maddpg `--num-units 64`).
+    pub hidden: usize,
+    /// Adam learning rate of the actors (dimensionless step size). Default 1e-2 (openai/maddpg `--lr`).
+    pub actor_lr: f64,
+    /// Adam learning rate of the critics. Default 1e-2 (openai/maddpg `--lr`).
+    pub critic_lr: f64,
+    /// Discount factor per env step, in [0, 1). Default 0.95 (openai/maddpg `--gamma`).
+    pub gamma: f64,
+    /// Soft target update rate of eq. 10, `t <- (1 - tau) t + tau s`, in (0, 1]. Default 0.01
+    /// (openai/maddpg `polyak = 1 - 1e-2`).
+    pub tau: f64,
+    /// Transitions per gradient update (sampled uniformly with replacement). Default 256
+    /// (openai/maddpg uses 1024; 256 is the default).
+    pub batch_size: usize,
+    /// Gradient clipping: each parameter tensor of each agent is rescaled to at most this L2
+    /// norm (`tf.clip_by_norm` per variable, as openai/maddpg's `minimize_and_clip`). 0 disables.
+    /// Default 0.5 (openai/maddpg `grad_norm_clipping=0.5`).
+    pub max_grad_norm: f64,
+    /// Weight of the action regulariser `mean(pre_tanh^2)` in the actor loss. Default 1e-3
+    /// (openai/maddpg `p_reg * 1e-3`).
+    pub action_reg: f64,
+    /// Adam first-moment decay. Default 0.9 (PyTorch/TensorFlow default).
+    pub adam_beta1: f64,
+    /// Adam second-moment decay. Default 0.999 (PyTorch/TensorFlow default).
+    pub adam_beta2: f64,
+    /// Adam epsilon, added to `sqrt(v_hat)` (PyTorch form). Default 1e-8.
+    pub adam_eps: f64,
+    /// Replay buffer capacity in joint transitions (ring buffer, grows lazily). Default 1_000_000
+    /// (openai/maddpg `ReplayBuffer(1e6)`).
+    pub replay_capacity: usize,
+    /// Exploration noise on the actions while collecting experience.
+    pub noise: NoiseConfig,
+}
+
+impl Default for MaddpgConfig {
+    fn default() -> Self {
+        Self {
+            hidden: 64,
+            actor_lr: 1e-2,
+            critic_lr: 1e-2,
+            gamma: 0.95,
+            tau: 0.01,
+            batch_size: 256,
+            max_grad_norm: 0.5,
+            action_reg: 1e-3,
+            adam_beta1: 0.9,
+            adam_beta2: 0.999,
+            adam_eps: 1e-8,
+            replay_capacity: 1_000_000,
+            noise: NoiseConfig::default(),
+        }
+    }
+}
+
+pub(crate) fn invalid(field: &'static str, value: impl ToString, expected: &'static str) -> Error {
+    Error::InvalidConfig { field, value: value.to_string(), expected }
+}
+
+pub(crate) fn check(ok: bool, field: &'static str, value: impl ToString, expected: &'static str) -> Result<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(invalid(field, value, expected))
+    }
+}
+
+impl MaddpgConfig {
+    /// Reject impossible values with an error naming the field, the value and the allowed range.
+    pub fn validate(&self) -> Result<()> {
+        check((1..=65_536).contains(&self.hidden), "maddpg.hidden", self.hidden, "must be in [1, 65536]")?;
+        let pos = |x: f64| x.is_finite() && x > 0.0;
+        check(pos(self.actor_lr), "maddpg.actor_lr", self.actor_lr, "must be finite and > 0")?;
+        check(pos(self.critic_lr), "maddpg.critic_lr", self.critic_lr, "must be finite and > 0")?;
+        check((0.0..1.0).contains(&self.gamma), "maddpg.gamma", self.gamma, "must be in [0, 1)")?;
+        check(self.tau > 0.0 && self.tau <= 1.0, "maddpg.tau", self.tau, "must be in (0, 1]")?;
+        check(self.batch_size >= 1, "maddpg.batch_size", self.batch_size, "must be >= 1")?;
+        check(
+            self.max_grad_norm.is_finite() && self.max_grad_norm >= 0.0,
+            "maddpg.max_grad_norm",
+            self.max_grad_norm,
+            "must be finite and >= 0 (0 disables clipping)",
+        )?;
+        check(
+            self.action_reg.is_finite() && self.action_reg >= 0.0,
+            "maddpg.action_reg",
+            self.action_reg,
+            "must be finite and >= 0",
+        )?;
+        check((0.0..1.0).contains(&self.adam_beta1), "maddpg.adam_beta1", self.adam_beta1, "must be in [0, 1)")?;
+        check((0.0..1.0).contains(&self.adam_beta2), "maddpg.adam_beta2", self.adam_beta2, "must be in [0, 1)")?;
+        check(pos(self.adam_eps), "maddpg.adam_eps", self.adam_eps, "must be finite and > 0")?;
+        check(self.replay_capacity >= 1, "maddpg.replay_capacity", self.replay_capacity, "must be >= 1")?;
+        self.noise.validate()
+    }
+
+    /// Validate, then build a learner for `n_agents` agents with `obs_dim` floats of observation
+    /// each, drawing every initial weight from `rng` (sorted parameter-name order).
+    pub fn init(&self, n_agents: usize, obs_dim: usize, rng: &mut ChaCha8Rng) -> Result<Maddpg> {
+        self.validate()?;
+        Maddpg::new(self.clone(), n_agents, obs_dim, rng)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid() {
+        MaddpgConfig::default().validate().unwrap();
+    }
+
+    #[test]
+    fn gamma_error_names_field_value_and_range() {
+        let cfg = MaddpgConfig { gamma: 1.5, ..Default::default() };
+        let msg = cfg.validate().unwrap_err().to_string();
+        assert_eq!(msg, "maddpg.gamma = 1.5: must be in [0, 1)");
+    }
+
+    #[test]
+    fn each_bad_field_is_named() {
+        let cases: Vec<(MaddpgConfig, &str)> = vec![
+            (MaddpgConfig { hidden: 0, ..Default::default() }, "maddpg.hidden = 0"),
+            (MaddpgConfig { tau: 0.0, ..Default::default() }, "maddpg.tau = 0"),
+            (MaddpgConfig { actor_lr: f64::NAN, ..Default::default() }, "maddpg.actor_lr = NaN"),
+            (MaddpgConfig { batch_size: 0, ..Default::default() }, "maddpg.batch_size = 0"),
+            (MaddpgConfig { max_grad_norm: -1.0, ..Default::default() }, "maddpg.max_grad_norm = -1"),
+            (
+                MaddpgConfig { noise: NoiseConfig { std_start: -0.1, ..Default::default() }, ..Default::default() },
+                "maddpg.noise.std_start = -0.1",
+            ),
+        ];
+        for (cfg, prefix) in cases {
+            let msg = cfg.validate().unwrap_err().to_string();
+            assert!(msg.starts_with(prefix), "{msg:?} should start with {prefix:?}");
+        }
+    }
+
+    #[test]
+    fn toml_round_trip_and_unknown_fields_rejected() {
+        let cfg: MaddpgConfig = toml::from_str("gamma = 0.9\n[noise]\nstd_start = 0.3\n").unwrap();
+        assert_eq!(cfg.gamma, 0.9);
+        assert_eq!(cfg.noise.std_start, 0.3);
+        assert_eq!(cfg.hidden, 64);
+        let text = toml::to_string(&cfg).unwrap();
+        let back: MaddpgConfig = toml::from_str(&text).unwrap();
+        assert_eq!(back, cfg);
+        let err = toml::from_str::<MaddpgConfig>("gama = 0.9\n").unwrap_err();
+        assert!(err.to_string().contains("gama"), "{err}");
+    }
+
+    #[test]
+    fn init_validates() {
+        let mut rng = rand::SeedableRng::seed_from_u64(0);
+        let cfg = MaddpgConfig { gamma: 1.0, ..Default::default() };
+        assert!(matches!(cfg.init(3, 17, &mut rng), Err(Error::InvalidConfig { field: "maddpg.gamma", .. })));
+    }
+}

@@ -1,0 +1,112 @@
+//! The one error type of the crate (typed, with the context a user needs to fix the problem).
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong in `chrono-maddpg`.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A configuration value outside its allowed range, e.g. `maddpg.gamma = 1.5: must be in [0, 1)`.
+    #[error("{field} = {value}: {expected}")]
+    InvalidConfig {
+        /// Dotted path of the field, e.g. `maddpg.noise.std_start`.
+        field: &'static str,
+        /// The rejected value, as written.
+        value: String,
+        /// The allowed range, in words.
+        expected: &'static str,
+    },
+
+    /// A slice handed to the API has the wrong length for `n_agents` / `obs_dim`.
+    #[error("{what}: expected {expected} floats, got {got}")]
+    Length {
+        /// What the slice is (e.g. `replay push: obs`).
+        what: &'static str,
+        /// Expected number of elements.
+        expected: usize,
+        /// Actual number of elements.
+        got: usize,
+    },
+
+    /// Shapes of two learner-side objects disagree (e.g. a `Batch` built for another `n_agents`).
+    #[error("{what}: expected {expected}, got {got}")]
+    Mismatch {
+        /// What disagrees.
+        what: &'static str,
+        /// Expected value, formatted.
+        expected: String,
+        /// Actual value, formatted.
+        got: String,
+    },
+
+    /// Sampling from a replay buffer that holds no transition yet.
+    #[error("replay buffer is empty: push at least one transition before sampling")]
+    EmptyReplay,
+
+    /// A loss or gradient became NaN or infinite; the update was stopped before applying it.
+    #[error("non-finite {what} at update {update} (agent {agent})")]
+    NonFinite {
+        /// The tensor, e.g. `critic.fc2.weight gradient` or `critic loss`.
+        what: String,
+        /// Agent index.
+        agent: usize,
+        /// Number of updates completed before this one.
+        update: u64,
+    },
+
+    /// Named parameters handed to `set_named_params` do not match the learner's.
+    #[error("parameter {name}: {reason}")]
+    Param {
+        /// Parameter name.
+        name: String,
+        /// What is wrong.
+        reason: String,
+    },
+
+    /// The checkpoint file could not be read, written, synced or renamed.
+    #[error("checkpoint {path}: {source}")]
+    CheckpointIo {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// The checkpoint file is not a valid safetensors file (truncated, corrupt).
+    #[error("checkpoint {path}: not a valid safetensors file ({reason})")]
+    CheckpointFormat {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message.
+        reason: String,
+    },
+
+    /// A tensor the learner needs is missing from the checkpoint.
+    #[error("checkpoint {path}: missing tensor `{tensor}`")]
+    CheckpointMissingTensor {
+        /// The file.
+        path: PathBuf,
+        /// The tensor name.
+        tensor: String,
+    },
+
+    /// A tensor has the wrong shape or dtype (wrong number of agents, obs size or hidden size).
+    #[error("checkpoint {path}: tensor `{tensor}` has {got}, expected {expected}")]
+    CheckpointTensor {
+        /// The file.
+        path: PathBuf,
+        /// The tensor name.
+        tensor: String,
+        /// Expected dtype and shape.
+        expected: String,
+        /// Found dtype and shape.
+        got: String,
+    },
+
+    /// An error inside candle (a bug in this crate if it ever surfaces).
+    #[error("candle: {0}")]
+    Candle(#[from] candle_core::Error),
+}
+
+/// `Result` with this crate's [`Error`].
+pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -1,0 +1,345 @@
+//! Tests of the learner against a naive f64 reference written from the equations.
+
+use super::*;
+use crate::noise::NoiseConfig;
+use rand::{Rng, SeedableRng};
+
+const N: usize = 2;
+const D: usize = 3;
+const H: usize = 6;
+
+fn cfg() -> MaddpgConfig {
+    MaddpgConfig { hidden: H, action_reg: 0.1, noise: NoiseConfig::default(), ..Default::default() }
+}
+
+fn learner(seed: u64) -> Maddpg {
+    cfg().init(N, D, &mut ChaCha8Rng::seed_from_u64(seed)).unwrap()
+}
+
+fn random_batch(n: usize, d: usize, b: usize, seed: u64) -> Batch {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut u = |len: usize| -> Vec<f32> { (0..len).map(|_| rng.random_range(-1.0..1.0)).collect() };
+    Batch::from_rows(n, d, &u(b * n * d), &u(b * n * 2), &u(b * n), &u(b * n * d)).unwrap()
+}
+
+// ---------- naive f64 reference ----------
+
+fn seg<'a>(l: &ParamLayout, p: &'a [f64], spec: usize, agent: usize) -> &'a [f64] {
+    let s = &l.specs[spec];
+    &p[s.offset + agent * s.per_agent..s.offset + (agent + 1) * s.per_agent]
+}
+
+/// relu(relu(x W1 + b1) W2 + b2) W3 + b3 for agent `i` of the net starting at spec `first`.
+fn mlp(l: &ParamLayout, p: &[f64], first: usize, i: usize, x: &[f64]) -> Vec<f64> {
+    let mut h = x.to_vec();
+    for layer in 0..3 {
+        let b = seg(l, p, first + 2 * layer, i);
+        let w = seg(l, p, first + 2 * layer + 1, i);
+        let out = b.len();
+        let mut y = b.to_vec();
+        for (k, xk) in h.iter().enumerate() {
+            for j in 0..out {
+                y[j] += xk * w[k * out + j];
+            }
+        }
+        if layer < 2 {
+            y.iter_mut().for_each(|v| *v = v.max(0.0));
+        }
+        h = y;
+    }
+    h
+}
+
+fn obs_of(b: &Batch, i: usize, k: usize) -> Vec<f64> {
+    let d = b.obs_dim();
+    let r = (i * b.len() + k) * d;
+    b.obs[r..r + d].iter().map(|&v| v as f64).collect()
+}
+fn next_obs_of(b: &Batch, i: usize, k: usize) -> Vec<f64> {
+    let d = b.obs_dim();
+    let r = (i * b.len() + k) * d;
+    b.next_obs[r..r + d].iter().map(|&v| v as f64).collect()
+}
+fn act_of(b: &Batch, i: usize, k: usize) -> Vec<f64> {
+    let r = (i * b.len() + k) * 2;
+    b.act[r..r + 2].iter().map(|&v| v as f64).collect()
+}
+
+/// Joint critic input: all observations in agent order, then all actions in agent order.
+fn joint(obs: &[Vec<f64>], act: &[Vec<f64>]) -> Vec<f64> {
+    obs.iter().flatten().chain(act.iter().flatten()).copied().collect()
+}
+
+fn ref_critic_loss(l: &ParamLayout, online: &[f64], target: &[f64], b: &Batch, gamma: f64, i: usize) -> f64 {
+    let n = l.n_agents;
+    let mut total = 0.0;
+    for k in 0..b.len() {
+        let nobs: Vec<Vec<f64>> = (0..n).map(|j| next_obs_of(b, j, k)).collect();
+        let nact: Vec<Vec<f64>> =
+            (0..n).map(|j| mlp(l, target, 0, j, &nobs[j]).iter().map(|v| v.tanh()).collect()).collect();
+        let y = b.rew[i * b.len() + k] as f64 + gamma * mlp(l, target, ix::CRITIC, i, &joint(&nobs, &nact))[0];
+        let obs: Vec<Vec<f64>> = (0..n).map(|j| obs_of(b, j, k)).collect();
+        let act: Vec<Vec<f64>> = (0..n).map(|j| act_of(b, j, k)).collect();
+        let q = mlp(l, online, ix::CRITIC, i, &joint(&obs, &act))[0];
+        total += (q - y) * (q - y);
+    }
+    total / b.len() as f64
+}
+
+fn ref_actor_loss(l: &ParamLayout, online: &[f64], b: &Batch, reg: f64, i: usize) -> f64 {
+    let n = l.n_agents;
+    let (mut q, mut p2) = (0.0, 0.0);
+    for k in 0..b.len() {
+        let obs: Vec<Vec<f64>> = (0..n).map(|j| obs_of(b, j, k)).collect();
+        let mut act: Vec<Vec<f64>> = (0..n).map(|j| act_of(b, j, k)).collect();
+        let pre = mlp(l, online, 0, i, &obs[i]);
+        p2 += pre.iter().map(|v| v * v).sum::<f64>();
+        act[i] = pre.iter().map(|v| v.tanh()).collect();
+        q += mlp(l, online, ix::CRITIC, i, &joint(&obs, &act))[0];
+    }
+    -q / b.len() as f64 + reg * p2 / (2 * b.len()) as f64
+}
+
+fn f64s(v: &[f32]) -> Vec<f64> {
+    v.iter().map(|&x| x as f64).collect()
+}
+
+fn assert_close(got: f64, want: f64, atol: f64, rtol: f64, what: &str) {
+    assert!((got - want).abs() <= atol + rtol * want.abs(), "{what}: got {got}, want {want}");
+}
+
+// ---------- tests ----------
+
+#[test]
+fn shapes_and_names_are_sorted() {
+    let m = learner(0);
+    let np = m.named_params().unwrap();
+    let names: Vec<&str> = np.iter().map(|(n, _)| n.as_str()).collect();
+    let mut sorted = names.clone();
+    sorted.sort();
+    assert_eq!(names, sorted);
+    let c = N * D + N * 2;
+    let shape = |name: &str| np.iter().find(|(n, _)| n == name).unwrap().1.dims().to_vec();
+    assert_eq!(shape("actor.fc1.weight"), vec![N, D, H]);
+    assert_eq!(shape("actor.fc3.weight"), vec![N, H, 2]);
+    assert_eq!(shape("actor.fc3.bias"), vec![N, 2]);
+    assert_eq!(shape("critic.fc1.weight"), vec![N, c, H]);
+    assert_eq!(shape("critic.fc3.weight"), vec![N, H, 1]);
+    assert_eq!(m.params().len(), m.layout().total_len);
+    assert_eq!(m.params(), m.target_params(), "targets start as copies");
+}
+
+#[test]
+fn critic_input_is_all_obs_then_all_actions_in_agent_order() {
+    let mut m = learner(1);
+    let b = random_batch(N, D, 7, 2);
+    let c = N * D + N * 2;
+    // For each probe column, make critic 0 the identity on that input column:
+    // h1_0 = x[col] + 10 (> 0), h2_0 = h1_0, Q = h2_0 - 10.
+    for col in [0, D + 1, N * D, N * D + 2 + 1] {
+        let l = m.layout().clone();
+        let mut p = m.params().to_vec();
+        for spec in ix::CRITIC..l.specs.len() {
+            let s = &l.specs[spec];
+            p[s.offset..s.offset + s.per_agent].fill(0.0);
+        }
+        let o = |i: usize| l.specs[i].offset;
+        p[o(ix::C_W1) + col * H] = 1.0;
+        p[o(ix::C_B1)] = 10.0;
+        p[o(ix::C_W2)] = 1.0;
+        p[o(ix::C_W3)] = 1.0;
+        p[o(ix::C_B3)] = -10.0;
+        m.set_params(&p).unwrap();
+        let q = m.q_values(&b).unwrap();
+        for k in 0..b.len() {
+            let want = if col < N * D {
+                b.obs[((col / D) * b.len() + k) * D + col % D]
+            } else {
+                let a = col - N * D;
+                b.act[((a / 2) * b.len() + k) * 2 + a % 2]
+            };
+            assert!((q[k] - want).abs() < 1e-5, "col {col} row {k}: {} vs {want}", q[k]);
+            assert_eq!(b.x[k * c + col], want);
+        }
+    }
+}
+
+#[test]
+fn losses_match_the_reference() {
+    let mut m = learner(3);
+    let b = random_batch(N, D, 9, 4);
+    let before_online = f64s(m.params());
+    let before_target = f64s(m.target_params());
+    let stats = m.update(&b).unwrap();
+    let gamma = m.config().gamma;
+    for i in 0..N {
+        let want = ref_critic_loss(m.layout(), &before_online, &before_target, &b, gamma, i);
+        assert_close(stats.critic_loss[i] as f64, want, 1e-5, 1e-4, "critic loss");
+    }
+    // The actor loss is evaluated with the critic after its step and the actor before its step.
+    let mut mixed = before_online.clone();
+    let al = m.layout().actor_len;
+    mixed[al..].copy_from_slice(&f64s(&m.params()[al..]));
+    for i in 0..N {
+        let want = ref_actor_loss(m.layout(), &mixed, &b, 0.1, i);
+        assert_close(stats.actor_loss[i] as f64, want, 1e-5, 1e-4, "actor loss");
+    }
+}
+
+#[test]
+fn gradients_match_finite_differences() {
+    let mut m = learner(5);
+    let b = random_batch(N, D, 5, 6);
+    let l = m.layout().clone();
+    let online = f64s(m.params());
+    let target = f64s(m.target_params());
+    let gamma = m.config().gamma;
+    m.critic_grads(&b).unwrap();
+    m.actor_grads(&b).unwrap();
+    let h = 1e-6;
+    let critic_total = |p: &[f64]| (0..N).map(|i| ref_critic_loss(&l, p, &target, &b, gamma, i)).sum::<f64>();
+    let actor_total = |p: &[f64]| (0..N).map(|i| ref_actor_loss(&l, p, &b, 0.1, i)).sum::<f64>();
+    let mut checked = 0;
+    for (si, s) in l.specs.iter().enumerate() {
+        for j in s.offset..s.offset + s.len {
+            let f: &dyn Fn(&[f64]) -> f64 = if si >= ix::CRITIC { &critic_total } else { &actor_total };
+            let (mut pp, mut pm) = (online.clone(), online.clone());
+            pp[j] += h;
+            pm[j] -= h;
+            let fd = (f(&pp) - f(&pm)) / (2.0 * h);
+            assert_close(m.grads[j] as f64, fd, 2e-5, 1e-3, &format!("d loss / d {}[{}]", s.name, j - s.offset));
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, l.total_len);
+}
+
+#[test]
+fn a_critic_step_reduces_the_critic_loss_on_a_fixed_batch() {
+    let mut m = learner(7);
+    let b = random_batch(N, D, 32, 8);
+    let target = f64s(m.target_params());
+    let gamma = m.config().gamma;
+    let before = m.update(&b).unwrap().critic_loss;
+    let after = f64s(m.params());
+    for i in 0..N {
+        let l_after = ref_critic_loss(m.layout(), &after, &target, &b, gamma, i);
+        assert!(l_after < before[i] as f64, "agent {i}: {l_after} !< {}", before[i]);
+    }
+}
+
+#[test]
+fn soft_update_is_eq_10() {
+    let mut t = vec![1.0f32, -2.0, 0.5];
+    soft_update(&mut t, &[3.0, 2.0, 0.5], 0.25);
+    assert_eq!(t, vec![1.5, -1.0, 0.5]);
+    let mut m = learner(9);
+    let b = random_batch(N, D, 8, 10);
+    let t0 = m.target_params().to_vec();
+    m.update(&b).unwrap();
+    let tau = m.config().tau as f32;
+    for ((&t1, &t0), &s) in m.target_params().iter().zip(&t0).zip(m.params()) {
+        assert_eq!(t1, t0 + tau * (s - t0));
+    }
+}
+
+#[test]
+fn same_seed_same_batches_same_bytes() {
+    let run = || {
+        let mut m = learner(11);
+        let mut rb = crate::ReplayBuffer::new(N, D, 100).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        for _ in 0..100 {
+            let mut u = |len: usize| -> Vec<f32> { (0..len).map(|_| rng.random_range(-1.0..1.0)).collect() };
+            let (o, a, r, no) = (u(N * D), u(N * 2), u(N), u(N * D));
+            rb.push(&o, &a, &r, &no).unwrap();
+        }
+        let mut batch = Batch::new(N, D, 16);
+        let mut stats = Vec::new();
+        for _ in 0..20 {
+            rb.sample_into(&mut batch, &mut rng).unwrap();
+            stats.push(m.update(&batch).unwrap());
+        }
+        (m, stats)
+    };
+    let (a, sa) = run();
+    let (b, sb) = run();
+    assert_eq!(sa, sb);
+    let bytes = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bytes(a.params()), bytes(b.params()));
+    assert_eq!(bytes(a.target_params()), bytes(b.target_params()));
+    assert_eq!(bytes(&a.adam().m), bytes(&b.adam().m));
+    assert_eq!(bytes(&a.adam().v), bytes(&b.adam().v));
+    assert_ne!(a.params(), learner(11).params(), "training changed the weights");
+}
+
+#[test]
+fn clone_is_deep_and_learner_is_send() {
+    fn assert_send_sync<T: Send + Sync + Clone>() {}
+    assert_send_sync::<Maddpg>();
+    let mut a = learner(13);
+    let b = a.clone();
+    a.update(&random_batch(N, D, 4, 14)).unwrap();
+    assert_ne!(a.params(), b.params());
+    assert_eq!(b.params(), learner(13).params());
+}
+
+#[test]
+fn reptile_helpers() {
+    let mut theta = learner(15);
+    let phi = learner(16);
+    let t0 = theta.params().to_vec();
+    theta.lerp_params_towards(phi.params(), 0.5).unwrap();
+    for ((&t, &t0), &p) in theta.params().iter().zip(&t0).zip(phi.params()) {
+        assert_eq!(t, t0 + 0.5 * (p - t0));
+    }
+    assert!(theta.lerp_params_towards(&[0.0; 3], 0.5).is_err());
+    theta.sync_targets();
+    assert_eq!(theta.params(), theta.target_params());
+    // Named round trip and typed errors.
+    let np = phi.named_params().unwrap();
+    theta.set_named_params(&np).unwrap();
+    assert_eq!(theta.params(), phi.params());
+    let mut bad = np.clone();
+    bad[0].1 = Tensor::zeros((N + 1, H), candle_core::DType::F32, &Device::Cpu).unwrap();
+    let err = theta.set_named_params(&bad).unwrap_err().to_string();
+    assert!(err.starts_with("parameter actor.fc1.bias: shape [3, 6]"), "{err}");
+}
+
+#[test]
+fn snapshot_equals_candle_forward() {
+    let m = MaddpgConfig::default().init(3, 17, &mut ChaCha8Rng::seed_from_u64(17)).unwrap();
+    let mut snap = m.actor_snapshot();
+    let mut rng = ChaCha8Rng::seed_from_u64(18);
+    let mut max_diff = 0f32;
+    for _ in 0..50 {
+        let obs: Vec<f32> = (0..3 * 17).map(|_| rng.random_range(-3.0..3.0)).collect();
+        let (mut a, mut b) = (vec![0.0; 6], vec![0.0; 6]);
+        m.act_deterministic(&obs, &mut a).unwrap();
+        snap.act_deterministic(&obs, &mut b).unwrap();
+        for (x, y) in a.iter().zip(&b) {
+            max_diff = max_diff.max((x - y).abs());
+        }
+        // Noisy acting: same stream, same result, through the Policy trait too.
+        let (mut r1, mut r2) = (ChaCha8Rng::seed_from_u64(1), ChaCha8Rng::seed_from_u64(1));
+        m.act_with_noise(&obs, &mut a, 0.2, &mut r1).unwrap();
+        snap.set_noise_std(0.2);
+        chrono_env::Policy::act(&mut snap, &obs, &mut b, &mut r2);
+        snap.set_noise_std(0.0);
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() < 1e-5);
+        }
+    }
+    assert!(max_diff < 1e-6, "snapshot vs candle: max |diff| = {max_diff}");
+    assert!(snap.act_deterministic(&[0.0; 5], &mut [0.0; 6]).is_err());
+}
+
+#[test]
+fn non_finite_reward_stops_the_update_naming_the_loss() {
+    let mut m = learner(19);
+    let mut b = random_batch(N, D, 4, 20);
+    b.rew[N * 4 - 1] = f32::NAN;
+    let err = m.update(&b).unwrap_err().to_string();
+    assert_eq!(err, "non-finite critic loss at update 0 (agent 1)");
+    assert!(m.update(&random_batch(3, D, 4, 0)).is_err(), "wrong N is an error");
+}

@@ -1,0 +1,68 @@
+//! The agents' networks as *stacked* candle tensors: agent `i`'s layer is slice `i` of a
+//! `[N, in, out]` weight, so one batched matmul runs all N agents' layers at once.
+//!
+//! Actor `mu_i`: `D -> H -> H -> 2`, ReLU, ReLU, tanh. Critic `Q_i`: `N*D + N*2 -> H -> H -> 1`,
+//! ReLU, ReLU, linear. Forward and backward are written by hand (no autograd graph): the
+//! backward computes exactly the gradients the update needs and nothing else.
+
+use candle_core::{Device, Tensor};
+
+use crate::error::Result;
+use crate::kernels::{bias_act, relu_bwd, sum_rows, Act};
+use crate::params::ParamLayout;
+
+/// One stacked 3-layer MLP: `w[l]` is `[N, in, out]`, `b[l]` is `[N, 1, out]`.
+pub(crate) struct Net {
+    pub w: [Tensor; 3],
+    pub b: [Tensor; 3],
+}
+
+/// Activations kept for the backward pass (post-ReLU hidden layers and the output).
+pub(crate) struct Fwd {
+    pub h1: Tensor,
+    pub h2: Tensor,
+    pub out: Tensor,
+}
+
+impl Net {
+    /// Tensors of the net whose first spec (its `fc1.bias`) is `specs[first]`, copied from `flat`.
+    pub fn from_flat(layout: &ParamLayout, flat: &[f32], first: usize, dev: &Device) -> Result<Self> {
+        let n = layout.n_agents;
+        let mk = |i: usize| -> Result<Tensor> {
+            let s = &layout.specs[i];
+            let data = &flat[s.offset..s.offset + s.len];
+            let t = match s.shape.as_slice() {
+                [_, out] => Tensor::from_slice(data, (n, 1, *out), dev)?,
+                [_, fan_in, out] => Tensor::from_slice(data, (n, *fan_in, *out), dev)?,
+                _ => unreachable!("params.rs only builds rank-2 and rank-3 specs"),
+            };
+            Ok(t)
+        };
+        Ok(Self {
+            b: [mk(first)?, mk(first + 2)?, mk(first + 4)?],
+            w: [mk(first + 1)?, mk(first + 3)?, mk(first + 5)?],
+        })
+    }
+
+    /// Forward `x: [N, B, in]` (may be a stride-0 broadcast of one `[B, in]` matrix).
+    pub fn forward(&self, x: &Tensor, out_act: Act) -> Result<Fwd> {
+        let h1 = bias_act(x.matmul(&self.w[0])?, &self.b[0], Act::Relu)?;
+        let h2 = bias_act(h1.matmul(&self.w[1])?, &self.b[1], Act::Relu)?;
+        let out = bias_act(h2.matmul(&self.w[2])?, &self.b[2], out_act)?;
+        Ok(Fwd { h1, h2, out })
+    }
+
+    /// Parameter gradients given `dout = dL/d(pre-activation output)`, in spec order
+    /// `[b1, w1, b2, w2, b3, w3]`. The input gradient is not computed.
+    pub fn backward_params(&self, x: &Tensor, f: &Fwd, dout: &Tensor) -> Result<[Tensor; 6]> {
+        let gw3 = f.h2.t()?.matmul(dout)?;
+        let gb3 = sum_rows(dout)?;
+        let dz2 = relu_bwd(dout.matmul(&self.w[2].t()?)?, &f.h2)?;
+        let gw2 = f.h1.t()?.matmul(&dz2)?;
+        let gb2 = sum_rows(&dz2)?;
+        let dz1 = relu_bwd(dz2.matmul(&self.w[1].t()?)?, &f.h1)?;
+        let gw1 = x.t()?.matmul(&dz1)?;
+        let gb1 = sum_rows(&dz1)?;
+        Ok([gb1, gw1, gb2, gw2, gb3, gw3])
+    }
+}
