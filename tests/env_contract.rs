@@ -120,20 +120,30 @@ fn batched_step_equals_single_step_env_by_env() {
         batch.reset_all();
         let mut arng = ChaCha8Rng::seed_from_u64(5);
         let mut actions = vec![0f32; n_envs * 2 * n];
-        let d = n * obs_dim(n);
+        let mut one = vec![0f32; n * obs_dim(n)];
         for step in 0..60 {
             RandomPolicy.act(&[], &mut actions, &mut arng);
             for a in actions.iter_mut().step_by(3) {
                 *a *= 1.7; // some actions out of range, to exercise clipping
             }
-            batch.step(&actions);
+            // The batch takes actions feature-major: component c of agent i of world e at
+            // [(2i + c) * n_envs + e].
+            let mut fm = vec![0f32; actions.len()];
+            for e in 0..n_envs {
+                for c in 0..2 * n {
+                    fm[c * n_envs + e] = actions[e * 2 * n + c];
+                }
+            }
+            batch.step(&fm);
             for (e, s) in singles.iter_mut().enumerate() {
                 let done = s.step(&actions[e * 2 * n..(e + 1) * 2 * n]);
-                assert_eq!(&batch.rewards()[e * n..(e + 1) * n], s.rewards(), "n={n} step {step} env {e}: rewards");
+                let br: Vec<f64> = (0..n).map(|i| batch.rewards()[i * n_envs + e]).collect();
+                assert_eq!(br, s.rewards(), "n={n} step {step} env {e}: rewards");
                 if done {
                     s.reset(&mut rngs[e]);
                 }
-                assert_eq!(&batch.obs()[e * d..(e + 1) * d], s.obs(), "n={n} step {step} env {e}: obs");
+                batch.obs_env(e, &mut one);
+                assert_eq!(one, s.obs(), "n={n} step {step} env {e}: obs");
             }
         }
     }

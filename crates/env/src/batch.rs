@@ -5,6 +5,7 @@
 //! over contiguous memory that the compiler vectorizes. The floating-point operations are the
 //! same, in the same order, as in [`crate::Env::step`]: env `e` of a batch follows bit for bit a
 //! single [`crate::Env`] reset from [`BatchEnv::env_rng`]`(seed, e)` (tested in `tests/`).
+//! Observations and rewards are feature-major too (see [`BatchEnv::obs`]).
 //! All worlds share the step counter; when the episode ends, all are reset at once, and `obs()`
 //! then holds the first observation of the new episode (auto-reset, as vectorized RL envs do).
 
@@ -13,7 +14,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::env::EnvConfig;
 use crate::error::EnvError;
-use crate::params::CONTACT_CUTOFF;
+use crate::params::{sqrt_lt_threshold, CONTACT_CUTOFF};
 use crate::physics::clip_action;
 use crate::physics::softplus;
 use crate::scenario::{self, obs_dim};
@@ -101,35 +102,49 @@ impl BatchEnv {
         self.observe();
     }
 
-    /// Step every world with `actions` (env-major, then agent-major: `actions[(e * n + i) * 2]`).
-    /// Returns true when this step ended the episode (all worlds were then reset).
+    /// Step every world with `actions`, feature-major like the observations: the x force of
+    /// agent `i` in world `e` is `actions[(2 * i) * n_envs + e]`, its y force
+    /// `actions[(2 * i + 1) * n_envs + e]`. Returns true when this step ended the episode (all
+    /// worlds were then reset).
     pub fn step(&mut self, actions: &[f32]) -> bool {
         let (n, ne) = (self.n, self.n_envs);
         assert_eq!(actions.len(), ne * n * 2, "actions: one (x, y) per agent per env");
         let p = self.cfg.world;
         // Stage 1: action forces.
-        for i in 0..n {
-            for e in 0..ne {
-                let a = &actions[(e * n + i) * 2..];
-                self.fx[i * ne + e] = clip_action(a[0]) * p.sensitivity;
-                self.fy[i * ne + e] = clip_action(a[1]) * p.sensitivity;
-            }
+        for (f, a) in self.fx.iter_mut().zip(actions.chunks_exact(ne).step_by(2).flatten()) {
+            *f = clip_action(*a) * p.sensitivity;
         }
-        // Stage 2: contact forces, pairs in the reference order.
+        for (f, a) in self.fy.iter_mut().zip(actions.chunks_exact(ne).skip(1).step_by(2).flatten()) {
+            *f = clip_action(*a) * p.sensitivity;
+        }
+        // Stage 2: contact forces, pairs in the reference order. Squared distances for a whole
+        // row of worlds first (vectorized), then the rare close pairs one by one.
         let dist_min = p.agent_radius + p.agent_radius;
         let k = p.contact_margin;
         let reach = dist_min + CONTACT_CUTOFF * k;
         let reach2 = reach * reach;
         for a in 0..n {
             for b in (a + 1)..n {
+                let (ra, rb) = (a * ne..(a + 1) * ne, b * ne..(b + 1) * ne);
+                let d2 = &mut self.dist[..ne];
+                for (((d2, (xa, ya)), xb), yb) in d2
+                    .iter_mut()
+                    .zip(self.px[ra.clone()].iter().zip(&self.py[ra.clone()]))
+                    .zip(&self.px[rb.clone()])
+                    .zip(&self.py[rb.clone()])
+                {
+                    let dx = xa - xb;
+                    let dy = ya - yb;
+                    *d2 = dx * dx + dy * dy;
+                }
                 for e in 0..ne {
-                    let (ia, ib) = (a * ne + e, b * ne + e);
-                    let dx = self.px[ia] - self.px[ib];
-                    let dy = self.py[ia] - self.py[ib];
-                    let d2 = dx * dx + dy * dy;
+                    let d2 = self.dist[e];
                     if d2 >= reach2 || d2 == 0.0 {
                         continue;
                     }
+                    let (ia, ib) = (a * ne + e, b * ne + e);
+                    let dx = self.px[ia] - self.px[ib];
+                    let dy = self.py[ia] - self.py[ib];
                     let dist = d2.sqrt();
                     let pen = softplus(-(dist - dist_min) / k) * k;
                     let fx = p.contact_force * dx / dist * pen;
@@ -163,29 +178,45 @@ impl BatchEnv {
             let dy = py - ly;
             *d = (dx * dx + dy * dy).sqrt();
         }
+        let touch2 = sqrt_lt_threshold(dist_min);
         self.hits.fill(0.0);
         for a in 0..n {
             for b in (a + 1)..n {
-                for e in 0..ne {
-                    let (ia, ib) = (a * ne + e, b * ne + e);
-                    let dx = self.px[ia] - self.px[ib];
-                    let dy = self.py[ia] - self.py[ib];
-                    let hit = if (dx * dx + dy * dy).sqrt() < dist_min { 1.0 } else { 0.0 };
-                    self.hits[ia] += hit;
-                    self.hits[ib] += hit;
+                let (lo, hi) = self.hits.split_at_mut(b * ne);
+                let (ha, hb) = (&mut lo[a * ne..(a + 1) * ne], &mut hi[..ne]);
+                let (ra, rb) = (a * ne..(a + 1) * ne, b * ne..(b + 1) * ne);
+                for ((((ha, hb), (xa, ya)), xb), yb) in ha
+                    .iter_mut()
+                    .zip(hb.iter_mut())
+                    .zip(self.px[ra.clone()].iter().zip(&self.py[ra.clone()]))
+                    .zip(&self.px[rb.clone()])
+                    .zip(&self.py[rb.clone()])
+                {
+                    let dx = xa - xb;
+                    let dy = ya - yb;
+                    let hit = if dx * dx + dy * dy < touch2 { 1.0 } else { 0.0 };
+                    *ha += hit;
+                    *hb += hit;
                 }
             }
         }
         let beta = self.cfg.scenario.beta;
         for i in 0..n {
-            let prec = self.task.precedent(i);
-            for e in 0..ne {
-                let di = self.dist[i * ne + e];
-                let order = match prec {
-                    Some(j) => beta * (self.dist[j * ne + e] - di).max(0.0),
-                    None => 0.0,
-                };
-                self.rewards[e * n + i] = -di - self.hits[i * ne + e] - order;
+            let di = &self.dist[i * ne..(i + 1) * ne];
+            let hi = &self.hits[i * ne..(i + 1) * ne];
+            let rew = &mut self.rewards[i * ne..(i + 1) * ne];
+            match self.task.precedent(i) {
+                Some(j) => {
+                    let dj = &self.dist[j * ne..(j + 1) * ne];
+                    for (((r, di), hi), dj) in rew.iter_mut().zip(di).zip(hi).zip(dj) {
+                        *r = -di - hi - beta * (dj - di).max(0.0);
+                    }
+                }
+                None => {
+                    for ((r, di), hi) in rew.iter_mut().zip(di).zip(hi) {
+                        *r = -di - hi - 0.0;
+                    }
+                }
             }
         }
         self.t += 1;
@@ -207,57 +238,71 @@ impl BatchEnv {
     /// Stage 5a: the occupied flag of every landmark of every world.
     fn occupancy(&mut self) {
         let (n, ne) = (self.n, self.n_envs);
-        let r = self.cfg.world.occupied_radius;
+        let r2 = sqrt_lt_threshold(self.cfg.world.occupied_radius);
         self.occ.fill(0.0);
         for k in 0..n {
+            let occ = &mut self.occ[k * ne..(k + 1) * ne];
+            let (lx, ly) = (&self.lx[k * ne..(k + 1) * ne], &self.ly[k * ne..(k + 1) * ne]);
             for i in 0..n {
-                for e in 0..ne {
-                    let dx = self.px[i * ne + e] - self.lx[k * ne + e];
-                    let dy = self.py[i * ne + e] - self.ly[k * ne + e];
-                    if (dx * dx + dy * dy).sqrt() < r {
-                        self.occ[k * ne + e] = 1.0;
-                    }
+                let (px, py) = (&self.px[i * ne..(i + 1) * ne], &self.py[i * ne..(i + 1) * ne]);
+                for ((((o, px), py), lx), ly) in occ.iter_mut().zip(px).zip(py).zip(lx).zip(ly) {
+                    let dx = px - lx;
+                    let dy = py - ly;
+                    *o = if dx * dx + dy * dy < r2 { 1.0 } else { *o };
                 }
             }
         }
     }
 
-    /// Stage 5b: observations, in the layout of [`crate::scenario::observe`].
+    /// Stage 5b: observations, feature-major: the value of feature `f` of agent `i` in world `e`
+    /// is `obs[(i * obs_dim + f) * n_envs + e]`. Every feature is one contiguous, vectorized pass.
     fn observe(&mut self) {
         let (n, ne) = (self.n, self.n_envs);
         let d = obs_dim(n);
-        for e in 0..ne {
-            for i in 0..n {
-                let o = &mut self.obs[(e * n + i) * d..(e * n + i + 1) * d];
-                let me = i * ne + e;
-                let (x, y) = (self.px[me], self.py[me]);
-                o[0] = self.vx[me] as f32;
-                o[1] = self.vy[me] as f32;
-                o[2] = x as f32;
-                o[3] = y as f32;
-                let mut c = 4;
-                for k in 0..n {
-                    o[c] = (self.lx[k * ne + e] - x) as f32;
-                    o[c + 1] = (self.ly[k * ne + e] - y) as f32;
-                    c += 2;
+        let row = |i: usize| i * ne..(i + 1) * ne;
+        for i in 0..n {
+            let block = &mut self.obs[i * d * ne..(i + 1) * d * ne];
+            let mut feats = block.chunks_exact_mut(ne);
+            let (px, py) = (&self.px[row(i)], &self.py[row(i)]);
+            for src in [&self.vx[row(i)], &self.vy[row(i)], px, py] {
+                for (o, v) in feats.next().unwrap().iter_mut().zip(src) {
+                    *o = *v as f32;
                 }
-                for j in (0..n).filter(|&j| j != i) {
-                    o[c] = (self.px[j * ne + e] - x) as f32;
-                    o[c + 1] = (self.py[j * ne + e] - y) as f32;
-                    c += 2;
+            }
+            let rel = |out: &mut [f32], other: &[f64], me: &[f64]| {
+                for ((o, a), b) in out.iter_mut().zip(other).zip(me) {
+                    *o = (a - b) as f32;
                 }
-                for k in 0..n {
-                    o[c + k] = self.occ[k * ne + e];
-                }
+            };
+            for k in 0..n {
+                rel(feats.next().unwrap(), &self.lx[k * ne..(k + 1) * ne], px);
+                rel(feats.next().unwrap(), &self.ly[k * ne..(k + 1) * ne], py);
+            }
+            for j in (0..n).filter(|&j| j != i) {
+                rel(feats.next().unwrap(), &self.px[j * ne..(j + 1) * ne], px);
+                rel(feats.next().unwrap(), &self.py[j * ne..(j + 1) * ne], py);
+            }
+            for k in 0..n {
+                feats.next().unwrap().copy_from_slice(&self.occ[k * ne..(k + 1) * ne]);
             }
         }
     }
 
-    /// Observations of every agent of every world: env-major, then agent-major.
+    /// Observations, feature-major (see [`BatchEnv::obs_env`] for one world in the layout of
+    /// [`crate::Env::obs`]). Agent `i`'s block `obs()[i * obs_dim * n_envs..][..obs_dim * n_envs]`
+    /// is the column-major `n_envs x obs_dim` matrix its actor consumes.
     pub fn obs(&self) -> &[f32] {
         &self.obs
     }
-    /// Rewards of the last step: `rewards()[e * n + i]`.
+    /// World `e`'s observations in the agent-major layout of a single [`crate::Env`].
+    pub fn obs_env(&self, e: usize, out: &mut [f32]) {
+        let (n, ne) = (self.n, self.n_envs);
+        let d = obs_dim(n);
+        for (c, o) in out[..n * d].iter_mut().enumerate() {
+            *o = self.obs[c * ne + e];
+        }
+    }
+    /// Rewards of the last step, agent-major: agent `i` of world `e` at `rewards()[i * n_envs + e]`.
     pub fn rewards(&self) -> &[f64] {
         &self.rewards
     }

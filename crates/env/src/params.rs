@@ -71,3 +71,35 @@ impl Default for WorldParams {
         }
     }
 }
+
+/// The smallest `t` with `sqrt(t) >= r`, so that `x < t` is exactly `sqrt(x) < r` for every
+/// `x >= 0` (IEEE `sqrt` is correctly rounded and monotonic). Lets distance thresholds be tested
+/// on squared distances, without a square root, and without changing a single comparison.
+pub fn sqrt_lt_threshold(r: f64) -> f64 {
+    assert!(r >= 0.0 && r.is_finite());
+    let mut t = r * r;
+    while t.sqrt() < r {
+        t = f64::from_bits(t.to_bits() + 1);
+    }
+    while t > 0.0 && f64::from_bits(t.to_bits() - 1).sqrt() >= r {
+        t = f64::from_bits(t.to_bits() - 1);
+    }
+    t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn squared_threshold_is_exact_around_the_boundary() {
+        for r in [0.15, 0.3, AGENT_RADIUS + AGENT_RADIUS, 0.1 + 0.2, 1.0 / 3.0] {
+            let t = sqrt_lt_threshold(r);
+            let mut x = f64::from_bits(t.to_bits() - 50);
+            for _ in 0..100 {
+                assert_eq!(x < t, x.sqrt() < r, "r={r} x={x:e}");
+                x = f64::from_bits(x.to_bits() + 1);
+            }
+        }
+    }
+}

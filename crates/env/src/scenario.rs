@@ -3,7 +3,7 @@
 use rand::RngCore;
 
 use crate::error::EnvError;
-use crate::params::{WorldParams, MAX_AGENTS};
+use crate::params::{sqrt_lt_threshold, WorldParams, MAX_AGENTS};
 use crate::state::WorldState;
 use crate::task::{check_agents, Task};
 
@@ -122,11 +122,12 @@ pub fn landmarks_separated(s: &WorldState, sep: f64) -> bool {
 #[inline]
 pub fn occupancy(p: &WorldParams, s: &WorldState) -> [bool; MAX_AGENTS] {
     let mut occ = [false; MAX_AGENTS];
+    let r2 = sqrt_lt_threshold(p.occupied_radius);
     for (k, o) in occ.iter_mut().enumerate().take(s.n) {
         for i in 0..s.n {
             let dx = s.px[i] - s.lx[k];
             let dy = s.py[i] - s.ly[k];
-            if (dx * dx + dy * dy).sqrt() < p.occupied_radius {
+            if dx * dx + dy * dy < r2 {
                 *o = true;
                 break;
             }
@@ -140,30 +141,35 @@ pub fn occupancy(p: &WorldParams, s: &WorldState) -> [bool; MAX_AGENTS] {
 /// to the agent (agent order, skipping itself), then one 0/1 occupied flag per landmark.
 #[inline]
 pub fn observe(p: &WorldParams, s: &WorldState, obs: &mut [f32]) {
-    let n = s.n;
-    let d = obs_dim(n);
     let occ = occupancy(p, s);
-    for i in 0..n {
-        let o = &mut obs[i * d..(i + 1) * d];
+    let mut flags = [0.0f32; MAX_AGENTS];
+    for (f, o) in flags.iter_mut().zip(occ) {
+        *f = if o { 1.0 } else { 0.0 };
+    }
+    observe_with(s, &flags, obs);
+}
+
+/// [`observe`] with the occupied flags (0/1, one per landmark) already computed.
+#[inline]
+pub fn observe_with(s: &WorldState, occupied: &[f32; MAX_AGENTS], obs: &mut [f32]) {
+    let n = s.n;
+    for (i, o) in obs.chunks_exact_mut(obs_dim(n)).enumerate().take(n) {
         let (x, y) = (s.px[i], s.py[i]);
         o[0] = s.vx[i] as f32;
         o[1] = s.vy[i] as f32;
         o[2] = x as f32;
         o[3] = y as f32;
-        let mut c = 4;
-        for k in 0..n {
-            o[c] = (s.lx[k] - x) as f32;
-            o[c + 1] = (s.ly[k] - y) as f32;
-            c += 2;
+        let (rel_landmarks, rest) = o[4..].split_at_mut(2 * n);
+        for (k, r) in rel_landmarks.chunks_exact_mut(2).enumerate() {
+            r[0] = (s.lx[k] - x) as f32;
+            r[1] = (s.ly[k] - y) as f32;
         }
-        for j in (0..n).filter(|&j| j != i) {
-            o[c] = (s.px[j] - x) as f32;
-            o[c + 1] = (s.py[j] - y) as f32;
-            c += 2;
+        let (rel_agents, flags) = rest.split_at_mut(2 * (n - 1));
+        for (r, j) in rel_agents.chunks_exact_mut(2).zip((0..n).filter(|&j| j != i)) {
+            r[0] = (s.px[j] - x) as f32;
+            r[1] = (s.py[j] - y) as f32;
         }
-        for k in 0..n {
-            o[c + k] = if occ[k] { 1.0 } else { 0.0 };
-        }
+        flags.copy_from_slice(&occupied[..n]);
     }
 }
 
@@ -179,10 +185,12 @@ pub fn reward(p: &WorldParams, s: &WorldState, task: &Task, beta: f64, rewards: 
         *di = s.dist_to_landmark(i);
     }
     let mut collisions = [0u32; MAX_AGENTS];
-    let touch = p.agent_radius + p.agent_radius;
+    let touch2 = sqrt_lt_threshold(p.agent_radius + p.agent_radius);
     for a in 0..n {
         for b in (a + 1)..n {
-            if s.dist_agents(a, b) < touch {
+            let dx = s.px[a] - s.px[b];
+            let dy = s.py[a] - s.py[b];
+            if dx * dx + dy * dy < touch2 {
                 collisions[a] += 1;
                 collisions[b] += 1;
             }

@@ -15,7 +15,8 @@ use crate::task::Task;
 type V2 = Vector2<f64>;
 
 /// Gains of the scripted controller. The defaults were chosen on training task 0, beta = 1,
-/// reset seeds 10_000..10_100 (never the evaluation seeds); see docs/implementation-details.md.
+/// reset seeds 10_000..10_200 (never the evaluation seeds) by `examples/tune_scripted.rs`:
+/// -21.7 at beta = 1 (the best of its grid, -21.5, needs 50% larger gains for 1% more).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ScriptedGains {
     /// Action per metre of remaining distance.
@@ -30,11 +31,11 @@ pub struct ScriptedGains {
 
 impl Default for ScriptedGains {
     fn default() -> Self {
-        ScriptedGains { kp: 3.0, kd: 0.6, repulsion: 2.0, safe_distance: 0.36 }
+        ScriptedGains { kp: 8.0, kd: 1.0, repulsion: 4.0, safe_distance: 0.36 }
     }
 }
 
-/// The scripted joint policy for one task (and its beta: with beta = 0 nobody holds back).
+/// The scripted joint policy for one task (and its beta: agents hold back only when beta > 1).
 #[derive(Debug, Clone)]
 pub struct ScriptedPolicy {
     task: Task,
@@ -43,13 +44,14 @@ pub struct ScriptedPolicy {
 }
 
 impl ScriptedPolicy {
-    /// A controller for `task`; it holds agents back only when `beta > 0`.
+    /// A controller for `task`; it holds agents back only when `beta > 1`: with beta <= 1 the
+    /// reward `-d_i - beta max(0, d_p - d_i)` never pays for waiting.
     pub fn new(task: Task, beta: f64) -> Self {
-        ScriptedPolicy { task, hold_back: beta > 0.0, gains: ScriptedGains::default() }
+        ScriptedPolicy { task, hold_back: beta > 1.0, gains: ScriptedGains::default() }
     }
     /// The same with explicit gains.
     pub fn with_gains(task: Task, beta: f64, gains: ScriptedGains) -> Self {
-        ScriptedPolicy { task, hold_back: beta > 0.0, gains }
+        ScriptedPolicy { task, hold_back: beta > 1.0, gains }
     }
 }
 
