@@ -2,11 +2,12 @@
 //!
 //! candle's generic binary/unary ops walk an N-d iterator and push element by element; on the
 //! `[N, B, H]` activations of an update that costs more than the matmuls. These kernels fuse
-//! "bias add + activation" and "ReLU backward" into one tight, auto-vectorised pass each.
+//! "bias add + activation", "ReLU backward", "output-layer backward + ReLU mask" and "rank-K
+//! input correction + bias + ReLU" into one tight, auto-vectorised pass each.
 //! All take `[G, R, H]` activations (G = agents, R = batch rows) and `[G, 1, H]` biases.
 
 use candle_core::backend::BackendStorage;
-use candle_core::{bail, CpuStorage, CustomOp1, InplaceOp2, InplaceOp3, Layout, Shape, Tensor};
+use candle_core::{bail, CpuStorage, CustomOp1, CustomOp3, InplaceOp2, InplaceOp3, Layout, Shape, Tensor};
 
 type CResult<T> = candle_core::Result<T>;
 
@@ -74,43 +75,6 @@ impl InplaceOp2 for BiasAct {
     }
 }
 
-/// `a <- relu(a + c + b)` in place.
-struct AddBiasRelu;
-
-impl InplaceOp3 for AddBiasRelu {
-    fn name(&self) -> &'static str {
-        "add_bias_relu"
-    }
-    fn cpu_fwd(
-        &self,
-        s1: &mut CpuStorage,
-        l1: &Layout,
-        s2: &CpuStorage,
-        l2: &Layout,
-        s3: &CpuStorage,
-        l3: &Layout,
-    ) -> CResult<()> {
-        let c = f32s(s2, l2, "add_bias_relu")?;
-        let b = f32s(s3, l3, "add_bias_relu")?;
-        let (_, r, h) = grh(l1, b.len(), "add_bias_relu")?;
-        let a = f32s_mut(s1, l1, "add_bias_relu")?;
-        if a.len() != c.len() {
-            bail!("add_bias_relu: {} vs {} floats", a.len(), c.len());
-        }
-        if h == 0 || r == 0 {
-            return Ok(());
-        }
-        for ((ag, cg), bg) in a.chunks_exact_mut(r * h).zip(c.chunks_exact(r * h)).zip(b.chunks_exact(h)) {
-            for (ar, cr) in ag.chunks_exact_mut(h).zip(cg.chunks_exact(h)) {
-                for ((a, &c), &b) in ar.iter_mut().zip(cr).zip(bg) {
-                    *a = (*a + c + b).max(0.0);
-                }
-            }
-        }
-        Ok(())
-    }
-}
-
 /// `g <- g * (h > 0)` in place.
 struct ReluBwd;
 
@@ -124,11 +88,139 @@ impl InplaceOp2 for ReluBwd {
         if g.len() != h.len() {
             bail!("relu_bwd: {} vs {} floats", g.len(), h.len());
         }
-        g.iter_mut().zip(h).for_each(|(g, &h)| {
-            if h <= 0.0 {
-                *g = 0.0
+        // Branch-free select (vectorises; a conditional store would mispredict on random masks).
+        g.iter_mut().zip(h).for_each(|(g, &h)| *g = if h > 0.0 { *g } else { 0.0 });
+        Ok(())
+    }
+}
+
+/// `out[n, b, j] = (h[n, b, j] > 0) * sum_k g[n, b, k] * w[n, j, k]` for a narrow `K` (1 or 2):
+/// the backward of the output layer `g @ W^T` fused with the ReLU mask of the layer below,
+/// without a K=1 or K=2 gemm and its zero-filled output.
+struct OutBwdMask;
+
+impl CustomOp3 for OutBwdMask {
+    fn name(&self) -> &'static str {
+        "out_bwd_mask"
+    }
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> CResult<(CpuStorage, Shape)> {
+        let g = f32s(s1, l1, "out_bwd_mask")?;
+        let w = f32s(s2, l2, "out_bwd_mask")?;
+        let h = f32s(s3, l3, "out_bwd_mask")?;
+        let (gd, wd, hd) = (l1.shape().dims(), l2.shape().dims(), l3.shape().dims());
+        let (n, b, k, hid) = match (gd, wd, hd) {
+            ([n, b, k], [n2, hid, k2], [n3, b3, hid3]) if n == n2 && n == n3 && k == k2 && b == b3 && hid == hid3 => {
+                (*n, *b, *k, *hid)
             }
-        });
+            _ => bail!("out_bwd_mask: shapes {gd:?} {wd:?} {hd:?}"),
+        };
+        let mut out = Vec::with_capacity(n * b * hid);
+        let mut wt = vec![0f32; k * hid];
+        for a in 0..n {
+            // w[a] is [hid, k]; transpose to [k, hid] so the inner loop is contiguous.
+            let wa = &w[a * hid * k..(a + 1) * hid * k];
+            for j in 0..hid {
+                for kk in 0..k {
+                    wt[kk * hid + j] = wa[j * k + kk];
+                }
+            }
+            for r in 0..b {
+                let gr = &g[(a * b + r) * k..(a * b + r + 1) * k];
+                let hr = &h[(a * b + r) * hid..(a * b + r + 1) * hid];
+                match k {
+                    1 => {
+                        let g0 = gr[0];
+                        out.extend(hr.iter().zip(&wt[..hid]).map(|(&h, &w0)| if h > 0.0 { g0 * w0 } else { 0.0 }));
+                    }
+                    2 => {
+                        let (g0, g1) = (gr[0], gr[1]);
+                        let (w0, w1) = wt.split_at(hid);
+                        out.extend(hr.iter().zip(w0).zip(w1).map(
+                            |((&h, &w0), &w1)| {
+                                if h > 0.0 {
+                                    g0 * w0 + g1 * w1
+                                } else {
+                                    0.0
+                                }
+                            },
+                        ));
+                    }
+                    _ => {
+                        for (j, &hj) in hr.iter().enumerate() {
+                            let mut acc = 0.0;
+                            for kk in 0..k {
+                                acc += gr[kk] * wt[kk * hid + j];
+                            }
+                            out.push(if hj > 0.0 { acc } else { 0.0 });
+                        }
+                    }
+                }
+            }
+        }
+        Ok((CpuStorage::F32(out), Shape::from((n, b, hid))))
+    }
+}
+
+/// `z <- relu(z + d[0] wb[0] + .. + d[K-1] wb[K-1] + wb[K])` in place, with `z: [G, R, H]`,
+/// `d: [G, R, K]` and `wb: [G, K + 1, H]` (K weight rows, then the bias row): a first layer
+/// whose input differs from the one `z` was computed with in K columns, plus bias and ReLU.
+struct RankKBiasRelu;
+
+impl InplaceOp3 for RankKBiasRelu {
+    fn name(&self) -> &'static str {
+        "rank_k_bias_relu"
+    }
+    fn cpu_fwd(
+        &self,
+        s1: &mut CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> CResult<()> {
+        let d = f32s(s2, l2, "rank_k_bias_relu")?;
+        let wb = f32s(s3, l3, "rank_k_bias_relu")?;
+        let (zd, dd, wd) = (l1.shape().dims().to_vec(), l2.shape().dims(), l3.shape().dims());
+        let (g, r, h, k) = match (zd.as_slice(), dd, wd) {
+            ([g, r, h], [g2, r2, k], [g3, k1, h3]) if g == g2 && g == g3 && r == r2 && h == h3 && *k1 == k + 1 => {
+                (*g, *r, *h, *k)
+            }
+            _ => bail!("rank_k_bias_relu: shapes {zd:?} {dd:?} {wd:?}"),
+        };
+        let z = f32s_mut(s1, l1, "rank_k_bias_relu")?;
+        for a in 0..g {
+            let wba = &wb[a * (k + 1) * h..(a + 1) * (k + 1) * h];
+            let bias = &wba[k * h..];
+            for row in 0..r {
+                let zr = &mut z[(a * r + row) * h..(a * r + row + 1) * h];
+                let dr = &d[(a * r + row) * k..(a * r + row + 1) * k];
+                if k == 2 {
+                    let (d0, d1) = (dr[0], dr[1]);
+                    let (w0, rest) = wba.split_at(h);
+                    let w1 = &rest[..h];
+                    for (((z, &w0), &w1), &b) in zr.iter_mut().zip(w0).zip(w1).zip(bias) {
+                        *z = (*z + d0 * w0 + d1 * w1 + b).max(0.0);
+                    }
+                } else {
+                    for (j, z) in zr.iter_mut().enumerate() {
+                        let mut acc = *z + bias[j];
+                        for kk in 0..k {
+                            acc += dr[kk] * wba[kk * h + j];
+                        }
+                        *z = acc.max(0.0);
+                    }
+                }
+            }
+        }
         Ok(())
     }
 }
@@ -168,16 +260,21 @@ pub(crate) fn bias_act(z: Tensor, b: &Tensor, act: Act) -> CResult<Tensor> {
     Ok(z)
 }
 
-/// `relu(a + c + b)` with `a` (consumed, updated in place), `c: [G, R, H]`, `b: [G, 1, H]`.
-pub(crate) fn add_bias_relu(a: Tensor, c: &Tensor, b: &Tensor) -> CResult<Tensor> {
-    a.inplace_op3(c, b, &AddBiasRelu)?;
-    Ok(a)
-}
-
 /// `grad * (h > 0)` (grad consumed, updated in place): the ReLU backward, given its output `h`.
 pub(crate) fn relu_bwd(grad: Tensor, h: &Tensor) -> CResult<Tensor> {
     grad.inplace_op2(h, &ReluBwd)?;
     Ok(grad)
+}
+
+/// `(g @ w^T) * (h > 0)` with `g: [N, B, K]` (K small), `w: [N, H, K]`, `h: [N, B, H]`.
+pub(crate) fn out_bwd_mask(g: &Tensor, w: &Tensor, h: &Tensor) -> CResult<Tensor> {
+    g.apply_op3_no_bwd(w, h, &OutBwdMask)
+}
+
+/// `relu(z + d @ wb[..K] + wb[K])` (z consumed, updated in place); see `RankKBiasRelu`.
+pub(crate) fn rank_k_bias_relu(z: Tensor, d: &Tensor, wb: &Tensor) -> CResult<Tensor> {
+    z.inplace_op3(d, wb, &RankKBiasRelu)?;
+    Ok(z)
 }
 
 /// Sum over the row axis: `[G, R, H] -> [G, 1, H]` (bias gradients).
@@ -200,8 +297,6 @@ mod tests {
         assert_eq!(bias_act(z.copy()?, &b, Act::Relu)?.to_vec3::<f32>()?, want.to_vec3::<f32>()?);
         let want = z.broadcast_add(&b)?;
         assert_eq!(bias_act(z.copy()?, &b, Act::Identity)?.to_vec3::<f32>()?, want.to_vec3::<f32>()?);
-        let want = (&z + &c)?.broadcast_add(&b)?.relu()?;
-        assert_eq!(add_bias_relu(z.copy()?, &c, &b)?.to_vec3::<f32>()?, want.to_vec3::<f32>()?);
         let h = z.relu()?;
         let want = (&c * h.gt(0f32)?.to_dtype(candle_core::DType::F32)?)?;
         assert_eq!(relu_bwd(c.copy()?, &h)?.to_vec3::<f32>()?, want.to_vec3::<f32>()?);
@@ -211,6 +306,32 @@ mod tests {
         let want = z.broadcast_add(&b)?.tanh()?.to_vec3::<f32>()?;
         for (x, y) in t.iter().flatten().flatten().zip(want.iter().flatten().flatten()) {
             assert!((x - y).abs() < 1e-6);
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn fused_backward_and_rank_k_match_candle_ops() -> candle_core::Result<()> {
+        let dev = Device::Cpu;
+        let (n, b, h) = (2, 5, 7);
+        let hs = Tensor::arange(-35f32, 35f32, &dev)?.reshape((n, b, h))?.affine(0.1, 0.05)?.relu()?;
+        for k in [1usize, 2, 3] {
+            let g = Tensor::arange(0f32, (n * b * k) as f32, &dev)?.reshape((n, b, k))?.affine(0.3, -1.0)?;
+            let w = Tensor::arange(0f32, (n * h * k) as f32, &dev)?.reshape((n, h, k))?.affine(-0.2, 1.5)?;
+            let want = relu_bwd(g.matmul(&w.t()?)?, &hs)?.to_vec3::<f32>()?;
+            let got = out_bwd_mask(&g, &w, &hs)?.to_vec3::<f32>()?;
+            for (x, y) in got.iter().flatten().flatten().zip(want.iter().flatten().flatten()) {
+                assert!((x - y).abs() < 1e-5 * (1.0 + y.abs()), "k={k}: {x} vs {y}");
+            }
+            let z = Tensor::arange(0f32, (n * b * h) as f32, &dev)?.reshape((n, b, h))?.affine(0.05, -1.0)?;
+            let wb = Tensor::arange(0f32, (n * (k + 1) * h) as f32, &dev)?.reshape((n, k + 1, h))?.affine(0.1, -2.0)?;
+            let wk = wb.narrow(1, 0, k)?;
+            let bias = wb.narrow(1, k, 1)?;
+            let want = (&z + g.matmul(&wk)?)?.broadcast_add(&bias)?.relu()?.to_vec3::<f32>()?;
+            let got = rank_k_bias_relu(z.copy()?, &g, &wb.contiguous()?)?.to_vec3::<f32>()?;
+            for (x, y) in got.iter().flatten().flatten().zip(want.iter().flatten().flatten()) {
+                assert!((x - y).abs() < 1e-5 * (1.0 + y.abs()), "k={k}: {x} vs {y}");
+            }
         }
         Ok(())
     }

@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::adam::{AdamHyper, AdamState};
 use crate::config::MaddpgConfig;
 use crate::error::{Error, Result};
-use crate::kernels::{add_bias_relu, bias_act, relu_bwd, Act};
+use crate::kernels::{bias_act, out_bwd_mask, rank_k_bias_relu, relu_bwd, Act};
 use crate::mlp::Net;
 use crate::noise::add_gaussian_noise;
 use crate::params::{ix, ParamLayout};
@@ -420,24 +420,28 @@ impl Maddpg {
         let mu: Vec<f32> = pre.iter().map(|p| p.tanh()).collect();
         let delta: Vec<f32> = mu.iter().zip(&batch.act).map(|(m, a)| m - a).collect();
         let delta = Tensor::from_vec(delta, (n, b, ACT_DIM), &dev)?;
-        // Rows of critic i's first layer that multiply agent i's own action: [N, 2, H].
+        // Rows of critic i's first layer that multiply agent i's own action, then its bias:
+        // [N, 2 + 1, H].
         let w1 = l.slice(&self.online, ix::C_W1);
-        let mut w1a = Vec::with_capacity(n * ACT_DIM * h);
+        let b1 = l.slice(&self.online, ix::C_B1);
+        let mut w1ab = Vec::with_capacity(n * (ACT_DIM + 1) * h);
         for i in 0..n {
             let start = i * c * h + (n * d + i * ACT_DIM) * h;
-            w1a.extend_from_slice(&w1[start..start + ACT_DIM * h]);
+            w1ab.extend_from_slice(&w1[start..start + ACT_DIM * h]);
+            w1ab.extend_from_slice(&b1[i * h..(i + 1) * h]);
         }
-        let w1a = Tensor::from_vec(w1a, (n, ACT_DIM, h), &dev)?;
+        let w1ab = Tensor::from_vec(w1ab, (n, ACT_DIM + 1, h), &dev)?;
+        let w1a = w1ab.narrow(1, 0, ACT_DIM)?;
         let critic = Net::from_flat(l, &self.online, ix::CRITIC, &dev)?;
         let x = Tensor::from_slice(&batch.x, (1, b, c), &dev)?.broadcast_as((n, b, c))?;
-        // Q_i on x with a_i replaced by mu_i: x W1 + (mu_i - a_i) W1[a_i rows] + b1, so the
-        // N modified joint inputs are never built.
-        let hc1 = add_bias_relu(x.matmul(&critic.w[0])?, &delta.matmul(&w1a)?, &critic.b[0])?;
+        // Q_i on x with a_i replaced by mu_i: relu(x W1 + (mu_i - a_i) W1[a_i rows] + b1), so
+        // the N modified joint inputs are never built.
+        let hc1 = rank_k_bias_relu(x.matmul(&critic.w[0])?, &delta, &w1ab)?;
         let hc2 = bias_act(hc1.matmul(&critic.w[1])?, &critic.b[1], Act::Relu)?;
         let qa = to_vec(&bias_act(hc2.matmul(&critic.w[2])?, &critic.b[2], Act::Identity)?)?;
         // dL/dQ = -1/B; back through the critic to mu_i only (no critic parameter gradients).
         let dqa = Tensor::full(-1.0 / b as f32, (n, b, 1), &dev)?;
-        let dz2 = relu_bwd(dqa.matmul(&critic.w[2].t()?)?, &hc2)?;
+        let dz2 = out_bwd_mask(&dqa, &critic.w[2], &hc2)?;
         let dz1 = relu_bwd(dz2.matmul(&critic.w[1].t()?)?, &hc1)?;
         let dmu = to_vec(&dz1.matmul(&w1a.t()?)?)?;
         let reg = self.cfg.action_reg as f32;

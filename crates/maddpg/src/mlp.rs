@@ -8,7 +8,7 @@
 use candle_core::{Device, Tensor};
 
 use crate::error::Result;
-use crate::kernels::{bias_act, relu_bwd, sum_rows, Act};
+use crate::kernels::{bias_act, out_bwd_mask, relu_bwd, sum_rows, Act};
 use crate::params::ParamLayout;
 
 /// One stacked 3-layer MLP: `w[l]` is `[N, in, out]`, `b[l]` is `[N, 1, out]`.
@@ -57,7 +57,7 @@ impl Net {
     pub fn backward_params(&self, x: &Tensor, f: &Fwd, dout: &Tensor) -> Result<[Tensor; 6]> {
         let gw3 = f.h2.t()?.matmul(dout)?;
         let gb3 = sum_rows(dout)?;
-        let dz2 = relu_bwd(dout.matmul(&self.w[2].t()?)?, &f.h2)?;
+        let dz2 = out_bwd_mask(dout, &self.w[2], &f.h2)?;
         let gw2 = f.h1.t()?.matmul(&dz2)?;
         let gb2 = sum_rows(&dz2)?;
         let dz1 = relu_bwd(dz2.matmul(&self.w[1].t()?)?, &f.h1)?;
