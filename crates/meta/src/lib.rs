@@ -1,1 +1,16 @@
-//! placeholder
+//! chrono-meta: the training protocols on top of MADDPG: single-task training, domain
+//! randomization, Reptile meta-training and fine-tuning, evaluation on fixed episodes, and the
+//! statistics of their results.
+pub mod error;
+pub mod evaluate;
+pub mod learner;
+pub mod stats;
+pub mod streams;
+pub mod train;
+
+pub use error::{Error, Result};
+pub use evaluate::{evaluate, EvalConfig};
+pub use learner::{Learner, Schedule};
+pub use stats::{summarize, Summary};
+pub use streams::{stream, Rngs, Stream};
+pub use train::{train, EvalRow, Reporter, TrainConfig};

@@ -1,0 +1,186 @@
+//! The learner every protocol trains with: MADDPG, its replay buffer, the actors it explores
+//! with, and the schedule of its updates. Single-task training, the DR baseline, the Reptile
+//! inner loop and fine-tuning all call [`Learner::train_episode`], which runs the env's one
+//! rollout loop with an observer that stores transitions and updates the networks.
+
+use chrono_env::{Env, Flow, Observer, Rollout, Transition};
+use chrono_maddpg::{ActorSnapshot, Batch, Maddpg, ReplayBuffer};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{check, Error, Result};
+use crate::streams::Rngs;
+
+/// When the learner updates. A TOML `[schedule]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
+pub struct Schedule {
+    /// Transitions in the replay buffer before the first update. Default 1024 (openai/maddpg
+    /// waits for 25,600 = batch x max episode length; with that, a 10,000-step fine-tuning would
+    /// barely train — see docs/implementation-details.md).
+    pub warmup: usize,
+    /// Env steps between update rounds. Default 4.
+    pub update_every: usize,
+    /// Gradient updates (of all agents) per update round. Default 1.
+    pub updates: usize,
+}
+
+impl Default for Schedule {
+    fn default() -> Self {
+        Schedule { warmup: 1024, update_every: 4, updates: 1 }
+    }
+}
+
+impl Schedule {
+    /// Check the values.
+    pub fn validate(&self) -> Result<()> {
+        check(self.warmup >= 1, "schedule.warmup", self.warmup, "must be at least 1")?;
+        check(self.update_every >= 1, "schedule.update-every", self.update_every, "must be at least 1")?;
+        check(self.updates <= 10_000, "schedule.updates", self.updates, "must be between 0 and 10000")
+    }
+}
+
+/// MADDPG plus everything it needs to learn from its own experience.
+#[derive(Debug, Clone)]
+pub struct Learner {
+    /// The networks and optimizer state.
+    pub maddpg: Maddpg,
+    /// Joint transitions seen so far.
+    pub replay: ReplayBuffer,
+    /// The actors used to act (refreshed after every update round).
+    pub policy: ActorSnapshot,
+    /// The update schedule.
+    pub schedule: Schedule,
+    /// Env steps taken by this learner (drives the noise schedule and update cadence).
+    pub env_steps: u64,
+    /// Episodes played by this learner.
+    pub episodes: u64,
+    batch: Batch,
+}
+
+/// The observer that turns every step into a stored transition and, on schedule, updates.
+struct Collect<'a> {
+    maddpg: &'a mut Maddpg,
+    replay: &'a mut ReplayBuffer,
+    batch: &'a mut Batch,
+    schedule: &'a Schedule,
+    env_steps: &'a mut u64,
+    replay_rng: &'a mut rand_chacha::ChaCha8Rng,
+    episode: u64,
+    actions: Vec<f32>,
+    rewards: Vec<f32>,
+    fault: Option<Error>,
+}
+
+impl Collect<'_> {
+    fn place(&self, step: usize) -> String {
+        format!("episode {} step {} (env step {})", self.episode, step, self.env_steps)
+    }
+
+    fn step(&mut self, t: &Transition<'_>, policy: &mut ActorSnapshot) -> Result<()> {
+        for (i, r) in t.rewards.iter().enumerate() {
+            if !r.is_finite() {
+                return Err(Error::NonFinite { what: format!("reward of agent {i}"), place: self.place(t.step) });
+            }
+        }
+        if let Some(k) = t.next_obs.iter().position(|o| !o.is_finite()) {
+            let what = format!("observation of agent {}", k / (t.next_obs.len() / t.rewards.len()));
+            return Err(Error::NonFinite { what, place: self.place(t.step) });
+        }
+        for (a, &b) in self.actions.iter_mut().zip(t.actions) {
+            *a = b as f32;
+        }
+        for (r, &b) in self.rewards.iter_mut().zip(t.rewards) {
+            *r = b as f32;
+        }
+        self.replay.push(t.obs, &self.actions, &self.rewards, t.next_obs)?;
+        *self.env_steps += 1;
+        let s = self.schedule;
+        if self.replay.len() >= s.warmup && *self.env_steps % s.update_every as u64 == 0 && s.updates > 0 {
+            for _ in 0..s.updates {
+                self.replay.sample_into(self.batch, self.replay_rng)?;
+                let stats = self.maddpg.update(self.batch)?;
+                for (i, (c, a)) in stats.critic_loss.iter().zip(&stats.actor_loss).enumerate() {
+                    if !c.is_finite() || !a.is_finite() {
+                        let which = if c.is_finite() { "actor" } else { "critic" };
+                        let what = format!("{which} loss of agent {i} (update {})", self.maddpg.updates());
+                        return Err(Error::NonFinite { what, place: self.place(t.step) });
+                    }
+                }
+            }
+            self.maddpg.write_actor_snapshot(policy)?;
+            if let Some(k) = self.maddpg.params().iter().position(|w| !w.is_finite()) {
+                let what = weight_name(self.maddpg.layout(), k);
+                return Err(Error::NonFinite { what, place: self.place(t.step) });
+            }
+        }
+        policy.set_noise_std(self.maddpg.config().noise.std_at(*self.env_steps));
+        Ok(())
+    }
+}
+
+impl Observer<ActorSnapshot> for Collect<'_> {
+    fn on_step(&mut self, t: &Transition<'_>, policy: &mut ActorSnapshot) -> Flow {
+        match self.step(t, policy) {
+            Ok(()) => Flow::Continue,
+            Err(e) => {
+                self.fault = Some(e);
+                Flow::Stop
+            }
+        }
+    }
+}
+
+impl Learner {
+    /// A learner around `maddpg` with an empty replay buffer.
+    pub fn new(maddpg: Maddpg, schedule: Schedule) -> Result<Self> {
+        schedule.validate()?;
+        let (n, d) = (maddpg.n_agents(), maddpg.obs_dim());
+        let cfg = maddpg.config();
+        let replay = ReplayBuffer::new(n, d, cfg.replay_capacity)?;
+        let batch = Batch::new(n, d, cfg.batch_size);
+        let mut policy = maddpg.actor_snapshot();
+        policy.set_noise_std(cfg.noise.std_at(0));
+        Ok(Learner { maddpg, replay, policy, schedule, env_steps: 0, episodes: 0, batch })
+    }
+
+    /// Play one exploring episode of `env`'s current task, store it, and update on schedule.
+    pub fn train_episode(&mut self, env: &mut Env, rollout: &mut Rollout, rngs: &mut Rngs) -> Result<f64> {
+        let n = env.n_agents();
+        let mut c = Collect {
+            maddpg: &mut self.maddpg,
+            replay: &mut self.replay,
+            batch: &mut self.batch,
+            schedule: &self.schedule,
+            env_steps: &mut self.env_steps,
+            replay_rng: &mut rngs.replay,
+            episode: self.episodes,
+            actions: vec![0.0; 2 * n],
+            rewards: vec![0.0; n],
+            fault: None,
+        };
+        let stats = rollout.episode(env, &mut self.policy, &mut c, &mut rngs.env, &mut rngs.noise);
+        if let Some(e) = c.fault {
+            return Err(e);
+        }
+        self.episodes += 1;
+        Ok(stats.team_return)
+    }
+
+    /// The deterministic actors (no exploration noise), for evaluation.
+    pub fn greedy_policy(&self) -> ActorSnapshot {
+        let mut p = self.policy.clone();
+        p.set_noise_std(0.0);
+        p
+    }
+}
+
+/// "tensor `name`, agent `i`, element `j`" for flat parameter index `k`.
+pub fn weight_name(layout: &chrono_maddpg::ParamLayout, k: usize) -> String {
+    for s in &layout.specs {
+        if (s.offset..s.offset + s.len).contains(&k) {
+            let within = k - s.offset;
+            return format!("weight {} [agent {}, element {}]", s.name, within / s.per_agent, within % s.per_agent);
+        }
+    }
+    format!("weight {k}")
+}
