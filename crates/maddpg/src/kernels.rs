@@ -32,6 +32,13 @@ fn grh(l: &Layout, bias_len: usize, op: &'static str) -> CResult<(usize, usize, 
     Ok((g, dims[1], h))
 }
 
+/// `if h > 0 { x } else { 0 }` as a bit mask: LLVM turns the plain `if` into a branch (scalar,
+/// mispredicted on random ReLU patterns); the mask form vectorises. Exact, also for NaN/inf `x`.
+#[inline(always)]
+fn mask(x: f32, h: f32) -> f32 {
+    f32::from_bits(x.to_bits() & ((h > 0.0) as u32).wrapping_neg())
+}
+
 /// Activation applied after the bias.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Act {
@@ -122,7 +129,7 @@ impl CustomOp3 for OutBwdMask {
             }
             _ => bail!("out_bwd_mask: shapes {gd:?} {wd:?} {hd:?}"),
         };
-        let mut out = Vec::with_capacity(n * b * hid);
+        let mut out = vec![0f32; n * b * hid];
         let mut wt = vec![0f32; k * hid];
         for a in 0..n {
             // w[a] is [hid, k]; transpose to [k, hid] so the inner loop is contiguous.
@@ -132,35 +139,28 @@ impl CustomOp3 for OutBwdMask {
                     wt[kk * hid + j] = wa[j * k + kk];
                 }
             }
-            for r in 0..b {
-                let gr = &g[(a * b + r) * k..(a * b + r + 1) * k];
-                let hr = &h[(a * b + r) * hid..(a * b + r + 1) * hid];
-                match k {
-                    1 => {
-                        let g0 = gr[0];
-                        out.extend(hr.iter().zip(&wt[..hid]).map(|(&h, &w0)| if h > 0.0 { g0 * w0 } else { 0.0 }));
+            let oa = &mut out[a * b * hid..(a + 1) * b * hid];
+            let ha = &h[a * b * hid..(a + 1) * b * hid];
+            let ga = &g[a * b * k..(a + 1) * b * k];
+            for ((orow, hr), gr) in oa.chunks_exact_mut(hid).zip(ha.chunks_exact(hid)).zip(ga.chunks_exact(k)) {
+                if k == 1 {
+                    let g0 = gr[0];
+                    for ((o, &h), &w0) in orow.iter_mut().zip(hr).zip(&wt[..hid]) {
+                        *o = mask(g0 * w0, h);
                     }
-                    2 => {
-                        let (g0, g1) = (gr[0], gr[1]);
-                        let (w0, w1) = wt.split_at(hid);
-                        out.extend(hr.iter().zip(w0).zip(w1).map(
-                            |((&h, &w0), &w1)| {
-                                if h > 0.0 {
-                                    g0 * w0 + g1 * w1
-                                } else {
-                                    0.0
-                                }
-                            },
-                        ));
+                } else if k == 2 {
+                    let (g0, g1) = (gr[0], gr[1]);
+                    let (w0, w1) = wt.split_at(hid);
+                    for (((o, &h), &w0), &w1) in orow.iter_mut().zip(hr).zip(w0).zip(w1) {
+                        *o = mask(g0 * w0 + g1 * w1, h);
                     }
-                    _ => {
-                        for (j, &hj) in hr.iter().enumerate() {
-                            let mut acc = 0.0;
-                            for kk in 0..k {
-                                acc += gr[kk] * wt[kk * hid + j];
-                            }
-                            out.push(if hj > 0.0 { acc } else { 0.0 });
+                } else {
+                    for (j, (o, &hj)) in orow.iter_mut().zip(hr).enumerate() {
+                        let mut acc = 0.0;
+                        for kk in 0..k {
+                            acc += gr[kk] * wt[kk * hid + j];
                         }
+                        *o = mask(acc, hj);
                     }
                 }
             }
