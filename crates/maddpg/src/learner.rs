@@ -14,6 +14,11 @@ use crate::params::{ix, ParamLayout};
 use crate::replay::{Batch, ACT_DIM};
 use crate::snapshot::ActorSnapshot;
 
+/// Rows per chunk of the forward/backward passes (gradients are summed over chunks). 128 rows
+/// keep a chunk's `[N, 128, 64]` activations (~100 KB each for N=3) in L2; see
+/// docs/maddpg-notes.md for the measurement.
+pub const CHUNK_ROWS: usize = 128;
+
 /// Losses of one update, one entry per agent.
 #[derive(Debug, Clone, PartialEq)]
 pub struct UpdateStats {
@@ -347,79 +352,103 @@ impl Maddpg {
 
     /// Steps 1-3 without the Adam step: critic gradients of `mean (Q_i - y_i)^2` into
     /// `self.grads[critic]`; returns (critic loss, mean Q) per agent.
+    ///
+    /// The batch is processed in chunks of [`CHUNK_ROWS`] rows whose gradients are summed: the
+    /// activations of a chunk stay in the L2 cache (measured: per-row cost grows ~40% from B=64
+    /// to B=1024 without chunking).
     pub(crate) fn critic_grads(&mut self, batch: &Batch) -> Result<(Vec<f32>, Vec<f32>)> {
         let l = &self.layout;
         let (n, d, b) = (l.n_agents, l.obs_dim, batch.len());
         let c = l.critic_in();
         let dev = Device::Cpu;
         let gamma = self.cfg.gamma as f32;
-
-        // 1. Target actions of all agents, once, then the joint next input x' = (o', a').
         let t_actor = Net::from_flat(l, &self.target, 0, &dev)?;
-        let nobs = Tensor::from_slice(&batch.next_obs, (n, b, d), &dev)?;
-        let next_act = to_vec(&t_actor.forward(&nobs, Act::Tanh)?.out)?;
-        self.next_x.resize(b * c, 0.0);
-        for k in 0..b {
-            let row = &mut self.next_x[k * c..(k + 1) * c];
-            row[..n * d].copy_from_slice(&batch.next_obs_joint[k * n * d..(k + 1) * n * d]);
-            for i in 0..n {
-                let src = (i * b + k) * ACT_DIM;
-                row[n * d + i * ACT_DIM..n * d + (i + 1) * ACT_DIM].copy_from_slice(&next_act[src..src + ACT_DIM]);
-            }
-        }
-        // 2. All N target critics see the same x': one [B, C] matrix broadcast over agents.
         let t_critic = Net::from_flat(l, &self.target, ix::CRITIC, &dev)?;
-        let next_x = Tensor::from_slice(&self.next_x, (1, b, c), &dev)?.broadcast_as((n, b, c))?;
-        let q_next = to_vec(&t_critic.forward(&next_x, Act::Identity)?.out)?;
-
-        // 3. Critic loss and its gradient.
         let critic = Net::from_flat(l, &self.online, ix::CRITIC, &dev)?;
-        let x = Tensor::from_slice(&batch.x, (1, b, c), &dev)?.broadcast_as((n, b, c))?;
-        let fwd = critic.forward(&x, Act::Identity)?;
-        let q = to_vec(&fwd.out)?;
-        let mut dq = vec![0f32; n * b];
-        let mut critic_loss = vec![0f32; n];
-        let mut q_mean = vec![0f32; n];
+        let nobs_all = Tensor::from_slice(&batch.next_obs, (n, b, d), &dev)?;
+        let x_all = Tensor::from_slice(&batch.x, (b, c), &dev)?;
+        let critic_range = l.specs[ix::CRITIC].offset..l.total_len;
+        self.grads[critic_range].fill(0.0);
+        let (mut se, mut qs) = (vec![0f64; n], vec![0f64; n]);
         let scale = 2.0 / b as f32;
-        for i in 0..n {
-            let (mut se, mut qs) = (0f64, 0f64);
-            for k in 0..b {
-                let j = i * b + k;
-                let err = q[j] - (batch.rew[j] + gamma * q_next[j]);
-                dq[j] = scale * err;
-                se += err as f64 * err as f64;
-                qs += q[j] as f64;
+        for k0 in (0..b).step_by(CHUNK_ROWS) {
+            let m = CHUNK_ROWS.min(b - k0);
+            // 1. Target actions of all agents, once, then the joint next input x' = (o', a').
+            let nobs = nobs_all.narrow(1, k0, m)?;
+            let next_act = to_vec(&t_actor.forward(&nobs, Act::Tanh)?.out)?;
+            self.next_x.resize(m * c, 0.0);
+            for r in 0..m {
+                let k = k0 + r;
+                let row = &mut self.next_x[r * c..(r + 1) * c];
+                row[..n * d].copy_from_slice(&batch.next_obs_joint[k * n * d..(k + 1) * n * d]);
+                for i in 0..n {
+                    let src = (i * m + r) * ACT_DIM;
+                    row[n * d + i * ACT_DIM..n * d + (i + 1) * ACT_DIM].copy_from_slice(&next_act[src..src + ACT_DIM]);
+                }
             }
-            critic_loss[i] = (se / b as f64) as f32;
-            q_mean[i] = (qs / b as f64) as f32;
-            if !critic_loss[i].is_finite() {
-                return Err(Error::NonFinite { what: "critic loss".into(), agent: i, update: self.updates });
+            // 2. All N target critics see the same x': one matrix broadcast over agents.
+            let next_x = Tensor::from_slice(&self.next_x[..m * c], (1, m, c), &dev)?.broadcast_as((n, m, c))?;
+            let q_next = to_vec(&t_critic.forward(&next_x, Act::Identity)?.out)?;
+            // 3. Critic loss and its gradient.
+            let x = x_all.narrow(0, k0, m)?.unsqueeze(0)?.broadcast_as((n, m, c))?;
+            let fwd = critic.forward(&x, Act::Identity)?;
+            let q = to_vec(&fwd.out)?;
+            let mut dq = vec![0f32; n * m];
+            for i in 0..n {
+                for r in 0..m {
+                    let j = i * m + r;
+                    let err = q[j] - (batch.rew[i * b + k0 + r] + gamma * q_next[j]);
+                    dq[j] = scale * err;
+                    se[i] += err as f64 * err as f64;
+                    qs[i] += q[j] as f64;
+                }
             }
+            let dq = Tensor::from_vec(dq, (n, m, 1), &dev)?;
+            let grads = critic.backward_params(&x, &fwd, &dq)?;
+            self.accumulate(ix::CRITIC, &grads)?;
         }
-        let dq = Tensor::from_vec(dq, (n, b, 1), &dev)?;
-        let grads = critic.backward_params(&x, &fwd, &dq)?;
-        for (k, g) in grads.iter().enumerate() {
-            let s = &l.specs[ix::CRITIC + k];
-            read_into(g, &mut self.grads[s.offset..s.offset + s.len])?;
+        let critic_loss: Vec<f32> = se.iter().map(|v| (v / b as f64) as f32).collect();
+        let q_mean: Vec<f32> = qs.iter().map(|v| (v / b as f64) as f32).collect();
+        if let Some(i) = critic_loss.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFinite { what: "critic loss".into(), agent: i, update: self.updates });
         }
         Ok((critic_loss, q_mean))
     }
 
+    /// Add the six gradient tensors of the net starting at spec `first` into `self.grads`.
+    fn accumulate(&mut self, first: usize, grads: &[Tensor; 6]) -> Result<()> {
+        for (k, g) in grads.iter().enumerate() {
+            let s = &self.layout.specs[first + k];
+            let g = g.contiguous()?;
+            let (storage, layout) = g.storage_and_layout();
+            let src = match (&*storage, layout.contiguous_offsets()) {
+                (Storage::Cpu(CpuStorage::F32(v)), Some((a, b))) if b - a == s.len => &v[a..b],
+                _ => {
+                    return Err(Error::Mismatch {
+                        what: "gradient tensor",
+                        expected: format!("{} contiguous f32", s.len),
+                        got: format!("{:?} {:?}", g.dtype(), g.dims()),
+                    })
+                }
+            };
+            for (dst, &v) in self.grads[s.offset..s.offset + s.len].iter_mut().zip(src) {
+                *dst += v;
+            }
+        }
+        Ok(())
+    }
+
     /// Step 4 without the Adam step: actor gradients of
     /// `-mean Q_i(x, .., mu_i(o_i), ..) + action_reg mean(pre^2)` through the *current* online
-    /// critic into `self.grads[actor]`; returns the actor loss per agent.
+    /// critic into `self.grads[actor]`; returns the actor loss per agent. Chunked like
+    /// [`Maddpg::critic_grads`].
     pub(crate) fn actor_grads(&mut self, batch: &Batch) -> Result<Vec<f32>> {
         let l = &self.layout;
         let (n, d, b, h) = (l.n_agents, l.obs_dim, batch.len(), l.hidden);
         let c = l.critic_in();
         let dev = Device::Cpu;
         let actor = Net::from_flat(l, &self.online, 0, &dev)?;
-        let obs = Tensor::from_slice(&batch.obs, (n, b, d), &dev)?;
-        let afwd = actor.forward(&obs, Act::Identity)?;
-        let pre = to_vec(&afwd.out)?;
-        let mu: Vec<f32> = pre.iter().map(|p| p.tanh()).collect();
-        let delta: Vec<f32> = mu.iter().zip(&batch.act).map(|(m, a)| m - a).collect();
-        let delta = Tensor::from_vec(delta, (n, b, ACT_DIM), &dev)?;
+        let critic = Net::from_flat(l, &self.online, ix::CRITIC, &dev)?;
         // Rows of critic i's first layer that multiply agent i's own action, then its bias:
         // [N, 2 + 1, H].
         let w1 = l.slice(&self.online, ix::C_W1);
@@ -431,42 +460,55 @@ impl Maddpg {
             w1ab.extend_from_slice(&b1[i * h..(i + 1) * h]);
         }
         let w1ab = Tensor::from_vec(w1ab, (n, ACT_DIM + 1, h), &dev)?;
-        let w1a = w1ab.narrow(1, 0, ACT_DIM)?;
-        let critic = Net::from_flat(l, &self.online, ix::CRITIC, &dev)?;
-        let x = Tensor::from_slice(&batch.x, (1, b, c), &dev)?.broadcast_as((n, b, c))?;
-        // Q_i on x with a_i replaced by mu_i: relu(x W1 + (mu_i - a_i) W1[a_i rows] + b1), so
-        // the N modified joint inputs are never built.
-        let hc1 = rank_k_bias_relu(x.matmul(&critic.w[0])?, &delta, &w1ab)?;
-        let hc2 = bias_act(hc1.matmul(&critic.w[1])?, &critic.b[1], Act::Relu)?;
-        let qa = to_vec(&bias_act(hc2.matmul(&critic.w[2])?, &critic.b[2], Act::Identity)?)?;
-        // dL/dQ = -1/B; back through the critic to mu_i only (no critic parameter gradients).
-        let dqa = Tensor::full(-1.0 / b as f32, (n, b, 1), &dev)?;
-        let dz2 = out_bwd_mask(&dqa, &critic.w[2], &hc2)?;
-        let dz1 = relu_bwd(dz2.matmul(&critic.w[1].t()?)?, &hc1)?;
-        let dmu = to_vec(&dz1.matmul(&w1a.t()?)?)?;
+        let w1a_t = w1ab.narrow(1, 0, ACT_DIM)?.t()?;
+        let obs_all = Tensor::from_slice(&batch.obs, (n, b, d), &dev)?;
+        let x_all = Tensor::from_slice(&batch.x, (b, c), &dev)?;
+        self.grads[..l.actor_len].fill(0.0);
         let reg = self.cfg.action_reg as f32;
         let reg_scale = 2.0 * reg / (b * ACT_DIM) as f32;
-        let mut dpre = vec![0f32; n * b * ACT_DIM];
-        let mut actor_loss = vec![0f32; n];
-        for i in 0..n {
-            let (mut qs, mut ps) = (0f64, 0f64);
-            for k in 0..b {
-                qs += qa[i * b + k] as f64;
+        let (mut qs, mut ps) = (vec![0f64; n], vec![0f64; n]);
+        for k0 in (0..b).step_by(CHUNK_ROWS) {
+            let m = CHUNK_ROWS.min(b - k0);
+            let obs = obs_all.narrow(1, k0, m)?;
+            let afwd = actor.forward(&obs, Act::Identity)?;
+            let pre = to_vec(&afwd.out)?;
+            let mu: Vec<f32> = pre.iter().map(|p| p.tanh()).collect();
+            let mut delta = vec![0f32; n * m * ACT_DIM];
+            for i in 0..n {
+                let src = &batch.act[(i * b + k0) * ACT_DIM..(i * b + k0 + m) * ACT_DIM];
+                let dst = i * m * ACT_DIM..(i + 1) * m * ACT_DIM;
+                for ((dl, &mu), &a) in delta[dst.clone()].iter_mut().zip(&mu[dst]).zip(src) {
+                    *dl = mu - a;
+                }
             }
-            for j in i * b * ACT_DIM..(i + 1) * b * ACT_DIM {
-                dpre[j] = dmu[j] * (1.0 - mu[j] * mu[j]) + reg_scale * pre[j];
-                ps += pre[j] as f64 * pre[j] as f64;
+            let delta = Tensor::from_vec(delta, (n, m, ACT_DIM), &dev)?;
+            let x = x_all.narrow(0, k0, m)?.unsqueeze(0)?.broadcast_as((n, m, c))?;
+            // Q_i on x with a_i replaced by mu_i: relu(x W1 + (mu_i - a_i) W1[a_i rows] + b1),
+            // so the N modified joint inputs are never built.
+            let hc1 = rank_k_bias_relu(x.matmul(&critic.w[0])?, &delta, &w1ab)?;
+            let hc2 = bias_act(hc1.matmul(&critic.w[1])?, &critic.b[1], Act::Relu)?;
+            let qa = to_vec(&bias_act(hc2.matmul(&critic.w[2])?, &critic.b[2], Act::Identity)?)?;
+            // dL/dQ = -1/B; back through the critic to mu_i only (no critic parameter grads).
+            let dqa = Tensor::full(-1.0 / b as f32, (n, m, 1), &dev)?;
+            let dz2 = out_bwd_mask(&dqa, &critic.w[2], &hc2)?;
+            let dz1 = relu_bwd(dz2.matmul(&critic.w[1].t()?)?, &hc1)?;
+            let dmu = to_vec(&dz1.matmul(&w1a_t)?)?;
+            let mut dpre = vec![0f32; n * m * ACT_DIM];
+            for i in 0..n {
+                qs[i] += qa[i * m..(i + 1) * m].iter().map(|&q| q as f64).sum::<f64>();
+                for j in i * m * ACT_DIM..(i + 1) * m * ACT_DIM {
+                    dpre[j] = dmu[j] * (1.0 - mu[j] * mu[j]) + reg_scale * pre[j];
+                    ps[i] += pre[j] as f64 * pre[j] as f64;
+                }
             }
-            actor_loss[i] = (-qs / b as f64 + reg as f64 * ps / (b * ACT_DIM) as f64) as f32;
-            if !actor_loss[i].is_finite() {
-                return Err(Error::NonFinite { what: "actor loss".into(), agent: i, update: self.updates });
-            }
+            let dpre = Tensor::from_vec(dpre, (n, m, ACT_DIM), &dev)?;
+            let grads = actor.backward_params(&obs, &afwd, &dpre)?;
+            self.accumulate(0, &grads)?;
         }
-        let dpre = Tensor::from_vec(dpre, (n, b, ACT_DIM), &dev)?;
-        let grads = actor.backward_params(&obs, &afwd, &dpre)?;
-        for (k, g) in grads.iter().enumerate() {
-            let s = &l.specs[k];
-            read_into(g, &mut self.grads[s.offset..s.offset + s.len])?;
+        let actor_loss: Vec<f32> =
+            (0..n).map(|i| (-qs[i] / b as f64 + reg as f64 * ps[i] / (b * ACT_DIM) as f64) as f32).collect();
+        if let Some(i) = actor_loss.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NonFinite { what: "actor loss".into(), agent: i, update: self.updates });
         }
         Ok(actor_loss)
     }

@@ -188,8 +188,20 @@ fn losses_match_the_reference() {
 
 #[test]
 fn gradients_match_finite_differences() {
+    check_gradients(5, 1);
+}
+
+#[test]
+fn chunked_gradients_match_finite_differences_past_chunk_boundaries() {
+    // 2 full chunks and a partial one.
+    check_gradients(2 * CHUNK_ROWS + 7, 5);
+}
+
+/// Analytic gradients of both losses at batch size `bs` against central differences of the
+/// f64 reference, for every `stride`-th parameter.
+fn check_gradients(bs: usize, stride: usize) {
     let mut m = learner(5);
-    let b = random_batch(N, D, 5, 6);
+    let b = random_batch(N, D, bs, 6);
     let l = m.layout().clone();
     let online = f64s(m.params());
     let target = f64s(m.target_params());
@@ -201,7 +213,7 @@ fn gradients_match_finite_differences() {
     let actor_total = |p: &[f64]| (0..N).map(|i| ref_actor_loss(&l, p, &b, 0.1, i)).sum::<f64>();
     let mut checked = 0;
     for (si, s) in l.specs.iter().enumerate() {
-        for j in s.offset..s.offset + s.len {
+        for j in (s.offset..s.offset + s.len).step_by(stride) {
             let f: &dyn Fn(&[f64]) -> f64 = if si >= ix::CRITIC { &critic_total } else { &actor_total };
             let (mut pp, mut pm) = (online.clone(), online.clone());
             pp[j] += h;
@@ -211,7 +223,7 @@ fn gradients_match_finite_differences() {
             checked += 1;
         }
     }
-    assert_eq!(checked, l.total_len);
+    assert!(checked >= l.total_len / stride);
 }
 
 #[test]
