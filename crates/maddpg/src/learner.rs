@@ -171,6 +171,10 @@ impl Maddpg {
     pub fn target_params(&self) -> &[f32] {
         &self.target
     }
+    /// Mutable view of [`Maddpg::target_params`] (Reptile moves target networks like weights).
+    pub fn target_params_mut(&mut self) -> &mut [f32] {
+        &mut self.target
+    }
     /// Reptile's meta step `theta <- theta + eps * (phi - theta)` on the online parameters.
     pub fn lerp_params_towards(&mut self, phi: &[f32], eps: f32) -> Result<()> {
         if phi.len() != self.online.len() {
