@@ -4,8 +4,9 @@
 //! Tensor names (all f32 unless noted, shapes from [`ParamLayout`]):
 //! `actor.fc{1,2,3}.{bias,weight}`, `critic.fc{1,2,3}.{bias,weight}` (online);
 //! the same prefixed by `target.`, `adam.m.` and `adam.v.`; `adam.step` and `updates`
-//! (i64, shape `[1]`). Weights are `[N, in, out]`, biases `[N, out]`. The header metadata
-//! records `format`, `n_agents`, `obs_dim`, `hidden` for humans; loading checks names and
+//! (i64, shape `[1]`). Weights are `[N, in, out]`, biases `[N, out]`. The header metadata has
+//! one key, `format` = `chrono-maddpg/1 n_agents=N obs_dim=D hidden=H` (one key so that the header
+//! bytes are deterministic; [`read_dims`] parses it); loading checks names and
 //! shapes against what the caller expects and fails with a typed error naming the file and
 //! the tensor.
 
@@ -204,15 +205,12 @@ fn save_parts(path: &Path, layout: &ParamLayout, flats: [&[f32]; 4], adam_step: 
     for (name, dtype, shape, data) in &owned {
         views.push((name.as_str(), TensorView::new(*dtype, shape.clone(), data).map_err(fmt_err)?));
     }
-    let meta: HashMap<String, String> = [
-        ("format", FORMAT.to_string()),
-        ("n_agents", layout.n_agents.to_string()),
-        ("obs_dim", layout.obs_dim.to_string()),
-        ("hidden", layout.hidden.to_string()),
-    ]
-    .into_iter()
-    .map(|(k, v)| (k.to_string(), v))
-    .collect();
+    // One metadata entry: safetensors serializes the map in HashMap order, so several keys would
+    // make two saves of the same weights differ in their header bytes.
+    let meta: HashMap<String, String> = HashMap::from([(
+        "format".to_string(),
+        format!("{FORMAT} n_agents={} obs_dim={} hidden={}", layout.n_agents, layout.obs_dim, layout.hidden),
+    )]);
     let bytes = safetensors::tensor::serialize(views, Some(meta)).map_err(fmt_err)?;
     write_atomic(path, &bytes)
 }
@@ -370,5 +368,38 @@ mod tests {
         assert!(msg.contains("m.safetensors") && msg.contains("`target.critic.fc2.weight`"), "{msg}");
         // Actors alone are enough for acting.
         assert!(Checkpoint::load_actors(&path, 2, 4, 8).is_ok());
+    }
+}
+
+/// The `(n_agents, obs_dim, hidden)` a checkpoint records in its header (to build the right
+/// layout before loading it, e.g. for `chrono rollout --policy FILE`).
+pub fn read_dims(path: impl AsRef<Path>) -> Result<(usize, usize, usize)> {
+    let path = path.as_ref();
+    let bytes = read_file(path)?;
+    let bad = |reason: String| Error::CheckpointFormat { path: path.to_path_buf(), reason };
+    let (_, meta) = SafeTensors::read_metadata(&bytes).map_err(|e| bad(e.to_string()))?;
+    let format = meta
+        .metadata()
+        .as_ref()
+        .and_then(|m| m.get("format"))
+        .ok_or_else(|| bad("no `format` metadata: not a chrono checkpoint".into()))?;
+    let mut it = format.split_whitespace();
+    if it.next() != Some(FORMAT) {
+        return Err(bad(format!("format {format:?}, expected {FORMAT}")));
+    }
+    let mut dims = [None; 3];
+    for kv in it {
+        let (k, v) = kv.split_once('=').ok_or_else(|| bad(format!("bad metadata entry {kv:?}")))?;
+        let v: usize = v.parse().map_err(|_| bad(format!("bad metadata entry {kv:?}")))?;
+        match k {
+            "n_agents" => dims[0] = Some(v),
+            "obs_dim" => dims[1] = Some(v),
+            "hidden" => dims[2] = Some(v),
+            _ => {}
+        }
+    }
+    match dims {
+        [Some(n), Some(d), Some(h)] => Ok((n, d, h)),
+        _ => Err(bad(format!("metadata {format:?} lacks n_agents, obs_dim or hidden"))),
     }
 }

@@ -19,7 +19,7 @@ pub mod replay;
 pub mod snapshot;
 
 pub use adam::AdamState;
-pub use checkpoint::Checkpoint;
+pub use checkpoint::{read_dims, Checkpoint};
 pub use config::MaddpgConfig;
 pub use error::{Error, Result};
 pub use learner::{soft_update, Maddpg, UpdateStats};
