@@ -76,7 +76,19 @@ fn policies_and_mean_return() {
     let out = tmp("p.csv");
     let mut means = Vec::new();
     for p in ["zero", "random", "scripted"] {
-        let o = chrono(&["rollout", "--task", "4", "--seed", "1", "--episodes", "20", "--policy", p, "--out", out.to_str().unwrap()]);
+        let o = chrono(&[
+            "rollout",
+            "--task",
+            "4",
+            "--seed",
+            "1",
+            "--episodes",
+            "20",
+            "--policy",
+            p,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
         assert!(o.status.success());
         let s = String::from_utf8(o.stdout).unwrap();
         let mean: f64 = s.split("mean team return ").nth(1).unwrap().split(';').next().unwrap().parse().unwrap();
@@ -93,10 +105,18 @@ fn bad_arguments_give_one_line_and_no_file() {
     let o = out.to_str().unwrap();
     for (args, code, needle) in [
         (vec!["rollout", "--task", "6", "--seed", "1", "--out", o], 2, "--task 6: must be between 0 and 5"),
-        (vec!["rollout", "--task", "0", "--agents", "1", "--seed", "1", "--out", o], 2, "--agents 1: must be between 2 and 8"),
+        (
+            vec!["rollout", "--task", "0", "--agents", "1", "--seed", "1", "--out", o],
+            2,
+            "--agents 1: must be between 2 and 8",
+        ),
         (vec!["rollout", "--task", "0", "--beta", "-1", "--seed", "1", "--out", o], 2, "--beta -1: must be"),
         (vec!["rollout", "--task", "0", "--seed", "1", "--policy", "nope", "--out", o], 2, "--policy nope"),
-        (vec!["rollout", "--task", "0", "--seed", "1", "--out", "/nonexistent-dir/x.csv"], 1, "--out /nonexistent-dir/x.csv"),
+        (
+            vec!["rollout", "--task", "0", "--seed", "1", "--out", "/nonexistent-dir/x.csv"],
+            1,
+            "--out /nonexistent-dir/x.csv",
+        ),
         (vec!["rollout", "--task", "x", "--seed", "1", "--out", o], 2, "--task"),
         (vec!["tasks", "--agents", "9"], 2, "--agents 9"),
     ] {

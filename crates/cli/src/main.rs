@@ -7,8 +7,13 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod atomic;
+mod cmd_eval;
 mod cmd_rollout;
 mod cmd_tasks;
+mod cmd_train;
+mod config;
+mod progress;
+mod rundir;
 mod usage;
 
 pub use usage::Usage;
@@ -28,13 +33,27 @@ enum Cmd {
     Tasks(cmd_tasks::Args),
     /// Play episodes with a fixed or trained policy and write a per-step trace CSV.
     Rollout(cmd_rollout::Args),
+    /// Train MADDPG on one task, or pre-train (META, DR) on the training tasks, from a TOML config.
+    Train(cmd_train::Args),
+    /// Fine-tune a pre-trained checkpoint (or random weights) on a test task.
+    Eval(cmd_eval::Args),
 }
 
 fn main() -> ExitCode {
+    // One thread per process unless the user says otherwise: on this class of machine two
+    // threads made candle slower (docs/performance.md); parallelism comes from independent runs
+    // and from META's inner loops instead.
+    for var in ["RAYON_NUM_THREADS", "CANDLE_NUM_THREADS"] {
+        if std::env::var_os(var).is_none() {
+            std::env::set_var(var, "1");
+        }
+    }
     let cli = Cli::parse();
     let result = match cli.cmd {
         Cmd::Tasks(a) => cmd_tasks::run(a),
         Cmd::Rollout(a) => cmd_rollout::run(a),
+        Cmd::Train(a) => cmd_train::run(a),
+        Cmd::Eval(a) => cmd_eval::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

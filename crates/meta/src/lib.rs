@@ -14,3 +14,10 @@ pub use learner::{Learner, Schedule};
 pub use stats::{summarize, Summary};
 pub use streams::{stream, Rngs, Stream};
 pub use train::{train, EvalRow, Reporter, TrainConfig};
+pub mod pretrain;
+pub mod reptile;
+
+pub use pretrain::{pretrain, Method, OptimizerMode, PretrainConfig, Pretrained, TargetMode};
+pub use reptile::{meta_step, EpsSchedule, Form};
+pub mod finetune;
+pub use finetune::{finetune, FinetuneConfig};

@@ -83,12 +83,14 @@ pub fn train(
     let mut rngs = Rngs::new(seed, 0);
     let mut task_rng = stream(seed, Stream::Tasks, 0);
     let mut rollout = Rollout::new(env);
+    // Counters of this call (a fine-tuned checkpoint arrives with its pre-training updates).
+    let (base_updates, base_steps, base_episodes) = (learner.maddpg.updates(), learner.env_steps, learner.episodes);
     let row = |learner: &Learner, env: &mut Env, reporter: &mut dyn Reporter| -> Result<(EvalRow, Flow)> {
         let s = evaluate(env, eval_tasks, &mut learner.greedy_policy(), eval)?;
         let r = EvalRow {
-            episodes: learner.episodes,
-            env_steps: learner.env_steps,
-            updates: learner.maddpg.updates(),
+            episodes: learner.episodes - base_episodes,
+            env_steps: learner.env_steps - base_steps,
+            updates: learner.maddpg.updates() - base_updates,
             wall_s: start.elapsed().as_secs_f64(),
             eval: s,
         };
@@ -96,15 +98,16 @@ pub fn train(
         Ok((r, flow))
     };
     let (mut last, mut flow) = row(learner, env, reporter)?;
-    while flow == Flow::Continue && learner.episodes < cfg.episodes {
+    while flow == Flow::Continue && learner.episodes - base_episodes < cfg.episodes {
         if tasks.len() > 1 {
             env.set_task(tasks[task_rng.random_range(0..tasks.len())])?;
         } else {
             env.set_task(tasks[0])?;
         }
         learner.train_episode(env, &mut rollout, &mut rngs)?;
-        flow = reporter.progress(learner.episodes, learner.env_steps);
-        if learner.episodes % cfg.eval_every == 0 || learner.episodes == cfg.episodes || flow == Flow::Stop {
+        let done = learner.episodes - base_episodes;
+        flow = reporter.progress(done, learner.env_steps - base_steps);
+        if done % cfg.eval_every == 0 || done == cfg.episodes || flow == Flow::Stop {
             let (r, f) = row(learner, env, reporter)?;
             last = r;
             if flow == Flow::Continue {

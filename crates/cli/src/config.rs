@@ -1,0 +1,233 @@
+//! The TOML schema of `chrono train` / `chrono eval`: typed sections, strict keys, `--set`
+//! overrides, and validation whose errors name the file, the key, the value and what is allowed.
+
+use std::path::Path;
+
+use anyhow::Result;
+use chrono_env::{EnvConfig, ScenarioParams, Split, Task};
+use chrono_maddpg::MaddpgConfig;
+use chrono_meta::{EvalConfig, FinetuneConfig, PretrainConfig, Schedule, TrainConfig};
+use serde::{Deserialize, Serialize};
+
+use crate::usage::Usage;
+
+/// What `chrono train` trains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Kind {
+    /// One MADDPG on one task (`tasks.task`).
+    #[default]
+    Maddpg,
+    /// Domain randomization pre-training: one MADDPG on episodes of random training tasks.
+    Dr,
+    /// Reptile-MADDPG pre-training on the training tasks.
+    Meta,
+}
+
+/// `[run]`: what to run and its seed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
+pub struct RunSection {
+    /// maddpg (one task, `[train]`), dr or meta (pre-training on the training tasks, `[pretrain]`).
+    /// Default maddpg.
+    pub kind: Kind,
+    /// Run seed; every random stream derives from it. Default: drawn at random and recorded.
+    pub seed: Option<u64>,
+    /// Name of the run directory's prefix. Default: the config file's stem.
+    pub name: Option<String>,
+}
+
+/// `[env]`: the scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
+pub struct EnvSection {
+    /// Agents (= landmarks), 2..=8. Default 3.
+    pub agents: usize,
+    /// Order-penalty coefficient beta, >= 0. Default 1.0.
+    pub beta: f64,
+    /// Minimum landmark separation at reset, m, in [0.3, 0.5]. Default 0.3.
+    pub min_landmark_separation: f64,
+    /// Steps per episode. Default 25.
+    pub episode_len: usize,
+}
+
+impl Default for EnvSection {
+    fn default() -> Self {
+        let s = ScenarioParams::default();
+        EnvSection {
+            agents: s.n_agents,
+            beta: s.beta,
+            min_landmark_separation: s.min_landmark_separation,
+            episode_len: s.episode_len,
+        }
+    }
+}
+
+/// `[tasks]`: which orders to train and test on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
+pub struct TasksSection {
+    /// The task of a single-task (`maddpg`) run. Default 4.
+    pub task: Option<usize>,
+    /// Training task indices. Default: 0-3 for 3 agents (the paper), else all but the last third.
+    pub train: Option<Vec<usize>>,
+    /// Test task indices. Default: 4, 5 for 3 agents.
+    pub test: Option<Vec<usize>>,
+}
+
+/// A whole config file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
+pub struct Config {
+    /// `[run]`
+    pub run: RunSection,
+    /// `[env]`
+    pub env: EnvSection,
+    /// `[tasks]`
+    pub tasks: TasksSection,
+    /// `[train]`
+    pub train: TrainConfig,
+    /// `[schedule]`
+    pub schedule: Schedule,
+    /// `[eval]`
+    pub eval: EvalConfig,
+    /// `[pretrain]` (kinds dr and meta)
+    pub pretrain: PretrainConfig,
+    /// `[finetune]` (chrono eval)
+    pub finetune: FinetuneConfig,
+    /// `[maddpg]`
+    pub maddpg: MaddpgConfig,
+}
+
+/// A config with everything derived from it resolved.
+#[derive(Debug, Clone)]
+pub struct Resolved {
+    /// The config, with defaults filled in (written to the run directory).
+    pub cfg: Config,
+    /// The world.
+    pub env: EnvConfig,
+    /// The split.
+    pub split: Split,
+    /// The single-task run's task.
+    pub task: Task,
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].bytes().filter(|&b| b == b'\n').count() + 1
+}
+
+/// Parse `text` (from `path`) with `--set` overrides applied, then validate.
+pub fn load(path: &Path, sets: &[String]) -> Result<Resolved> {
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| Usage(format!("--config {name}: cannot read: {e}")))?;
+    parse(&name, &text, sets)
+}
+
+/// Parse and validate a config text; `name` is used in errors.
+pub fn parse(name: &str, text: &str, sets: &[String]) -> Result<Resolved> {
+    let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+        let line = e.span().map(|s| format!(":{}", line_of(text, s.start))).unwrap_or_default();
+        Usage(format!("{name}{line}: {}", e.message().trim()))
+    })?;
+    for s in sets {
+        apply_set(&mut table, s)?;
+    }
+    let cfg: Config = Config::deserialize(toml::Value::Table(table))
+        .map_err(|e| Usage(format!("{name}: {}", e.message().trim().replace('\n', " "))))?;
+    resolve(name, cfg)
+}
+
+/// `--set a.b=value`: the value is TOML (`3`, `1.5`, `true`, `[0, 1]`, `"x"`), or else a string.
+fn apply_set(table: &mut toml::Table, set: &str) -> Result<()> {
+    let (key, raw) =
+        set.split_once('=').ok_or_else(|| Usage(format!("--set {set}: must be KEY=VALUE, e.g. env.beta=1.5")))?;
+    let key = key.trim();
+    let value = match format!("v = {raw}").parse::<toml::Table>() {
+        Ok(mut t) => t.remove("v").expect("parsed"),
+        Err(_) => toml::Value::String(raw.trim().to_string()),
+    };
+    let parts: Vec<&str> = key.split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err(Usage(format!("--set {set}: empty key part")).into());
+    }
+    let mut t = table;
+    for p in &parts[..parts.len() - 1] {
+        let entry = t.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        t = entry.as_table_mut().ok_or_else(|| Usage(format!("--set {set}: {p} is not a table")))?;
+    }
+    t.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}
+
+fn resolve(name: &str, cfg: Config) -> Result<Resolved> {
+    let bad = |e: &dyn std::fmt::Display, section: &str| -> anyhow::Error {
+        let msg = e.to_string();
+        let msg = if msg.starts_with(&format!("{section}.")) || section.is_empty() {
+            msg
+        } else {
+            format!("{section}.{msg}")
+        };
+        Usage(format!("{name}: {msg}")).into()
+    };
+    let e = &cfg.env;
+    let sp = ScenarioParams {
+        n_agents: e.agents,
+        beta: e.beta,
+        min_landmark_separation: e.min_landmark_separation,
+        episode_len: e.episode_len,
+    };
+    sp.validate().map_err(|er| bad(&er, "env"))?;
+    let n = e.agents;
+    let default = Split::default_for(n);
+    let split = Split {
+        train: cfg.tasks.train.clone().unwrap_or(default.train),
+        test: cfg.tasks.test.clone().unwrap_or(default.test),
+    };
+    split.validate(n).map_err(|er| bad(&er, "tasks"))?;
+    let task_idx = cfg.tasks.task.unwrap_or(*split.test.first().unwrap_or(&0));
+    let task = Task::from_index(n, task_idx).map_err(|er| bad(&er, "tasks"))?;
+    cfg.maddpg.validate().map_err(|er| bad(&er, ""))?;
+    cfg.schedule.validate().map_err(|er| bad(&er, ""))?;
+    cfg.train.validate().map_err(|er| bad(&er, ""))?;
+    cfg.eval.validate().map_err(|er| bad(&er, ""))?;
+    cfg.pretrain.validate(split.train.len()).map_err(|er| bad(&er, ""))?;
+    cfg.finetune.validate().map_err(|er| bad(&er, ""))?;
+    Ok(Resolved { env: EnvConfig { scenario: sp, ..Default::default() }, split, task, cfg })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn err(text: &str) -> String {
+        parse("x.toml", text, &[]).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn errors_name_the_file_the_key_and_the_range() {
+        assert_eq!(err("[env]\nbeta = -1.0\n"), "x.toml: env.beta = -1: must be a finite number >= 0");
+        assert!(err("[env]\nbetta = 1.0\n").contains("unknown field `betta`"), "{}", err("[env]\nbetta = 1.0\n"));
+        assert!(err("[tasks]\ntask = 6\n").starts_with("x.toml: tasks.task = 6: must be between 0 and 5"));
+        assert!(err("[tasks]\ntrain = [0, 4]\n").contains("tasks.split.test = 4: is also a training task"));
+        assert!(err("[maddpg]\ngamma = 1.5\n").contains("maddpg.gamma = 1.5"), "{}", err("[maddpg]\ngamma = 1.5\n"));
+        assert!(err("[env\n").starts_with("x.toml:1:"), "{}", err("[env\n"));
+    }
+
+    #[test]
+    fn set_overrides_and_validates() {
+        let r = parse("x.toml", "[env]\nbeta = 1.0\n", &["env.beta=2.5".into(), "train.episodes=7".into()]).unwrap();
+        assert_eq!(r.cfg.env.beta, 2.5);
+        assert_eq!(r.cfg.train.episodes, 7);
+        assert!(parse("x.toml", "", &["env.beta=-3".into()]).is_err());
+        assert!(parse("x.toml", "", &["env.nope=1".into()]).unwrap_err().to_string().contains("nope"));
+        assert!(parse("x.toml", "", &["novalue".into()]).is_err());
+    }
+
+    #[test]
+    fn resolved_config_round_trips() {
+        let r = parse("x.toml", "[run]\nseed = 3\n", &[]).unwrap();
+        let text = toml::to_string(&r.cfg).unwrap();
+        let again = parse("y.toml", &text, &[]).unwrap();
+        assert_eq!(again.cfg, r.cfg);
+    }
+}

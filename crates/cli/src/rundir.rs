@@ -1,0 +1,111 @@
+//! Run directories: `runs/<name>__s<seed>__<UTC time>/` with the resolved config, the exact
+//! command line, the chrono version and git commit, and the run's outputs.
+
+use std::fs::{File, OpenOptions};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use anyhow::{Context, Result};
+
+use crate::atomic;
+use crate::usage::Usage;
+
+/// Default parent of run directories.
+pub const RUNS: &str = "runs";
+
+/// `YYYYmmddTHHMMSSZ` for a UNIX time (civil-from-days, H. Hinnant's algorithm).
+pub fn utc_stamp(secs: u64) -> String {
+    let days = (secs / 86_400) as i64;
+    let rem = secs % 86_400;
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z", rem / 3600, rem % 3600 / 60, rem % 60)
+}
+
+/// A seed for runs that do not name one (recorded in the run's config, so the run can be repeated).
+pub fn fresh_seed() -> u64 {
+    let t = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0);
+    // splitmix64 of time and pid
+    let mut z = t ^ ((std::process::id() as u64) << 32);
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    (z ^ (z >> 31)) % 1_000_000_000
+}
+
+/// Create the run directory: `out` if given (it must not hold a run yet), else a new one under
+/// `runs/`. Writes `config.toml` and `command.txt` into it.
+pub fn create(out: Option<&Path>, name: &str, seed: u64, config_toml: &str) -> Result<PathBuf> {
+    let dir = match out {
+        Some(d) => d.to_path_buf(),
+        None => {
+            let now = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+            Path::new(RUNS).join(format!("{name}__s{seed}__{}", utc_stamp(now)))
+        }
+    };
+    if dir.join("config.toml").exists() {
+        return Err(Usage(format!("--out {}: already holds a run; choose another directory", dir.display())).into());
+    }
+    std::fs::create_dir_all(&dir).with_context(|| format!("--out {}: cannot create", dir.display()))?;
+    let command: Vec<String> = std::env::args().collect();
+    let info = format!(
+        "command = {:?}\nversion = {:?}\ngit-commit = {:?}\n",
+        command.join(" "),
+        env!("CARGO_PKG_VERSION"),
+        env!("CHRONO_GIT_COMMIT")
+    );
+    atomic::write(&dir.join("command.txt"), info.as_bytes(), "run directory")?;
+    atomic::write(&dir.join("config.toml"), config_toml.as_bytes(), "run directory")?;
+    Ok(dir)
+}
+
+/// A CSV file written row by row; each row goes out in one `write` and is flushed, so a kill
+/// leaves whole rows only.
+pub struct CsvLog {
+    file: File,
+    path: PathBuf,
+}
+
+impl CsvLog {
+    /// Create `path` with `header`.
+    pub fn create(path: &Path, header: &str) -> Result<Self> {
+        let mut file = OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(path)
+            .with_context(|| format!("{}: cannot create", path.display()))?;
+        file.write_all(format!("{header}\n").as_bytes()).with_context(|| format!("{}: write", path.display()))?;
+        Ok(CsvLog { file, path: path.to_path_buf() })
+    }
+
+    /// Append one row (fields already formatted).
+    pub fn row(&mut self, fields: &[String]) -> Result<()> {
+        let line = format!("{}\n", fields.join(","));
+        self.file.write_all(line.as_bytes()).with_context(|| format!("{}: write", self.path.display()))?;
+        Ok(())
+    }
+
+    /// fsync.
+    pub fn sync(&mut self) -> Result<()> {
+        self.file.sync_all().with_context(|| format!("{}: fsync", self.path.display()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn utc_stamps() {
+        assert_eq!(super::utc_stamp(0), "19700101T000000Z");
+        // date -u -d @1797148800 +%Y%m%dT%H%M%SZ
+        assert_eq!(super::utc_stamp(1_797_148_800), "20261213T080000Z");
+        assert_eq!(super::utc_stamp(951_782_400 + 3661), "20000229T010101Z");
+    }
+}

@@ -1,0 +1,259 @@
+//! Pre-training on the training tasks: Reptile-MADDPG (META, paper Algorithm 1) and the domain
+//! randomization baseline (DR). Both run the same epochs (k tasks drawn without replacement, one
+//! exploring episode of each), the same update schedule and the same evaluation; they differ
+//! only in what happens between tasks: DR keeps training one learner, META starts every task's
+//! inner loop from theta and moves theta towards the results (eq. 11).
+
+use std::time::Instant;
+
+use chrono_env::{Env, Flow, Rollout, Task};
+use chrono_maddpg::Maddpg;
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{check, Error, Result};
+use crate::evaluate::{evaluate, EvalConfig};
+use crate::learner::Learner;
+use crate::reptile::{meta_step, EpsSchedule, Form};
+use crate::streams::{stream, Rngs, Stream};
+use crate::train::{EvalRow, Reporter};
+
+/// Which pre-training.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// Reptile-MADDPG.
+    Meta,
+    /// Domain randomization: one MADDPG on episodes of the sampled tasks.
+    Dr,
+}
+
+/// What a task's inner loop starts from, besides theta's online weights.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TargetMode {
+    /// Target networks are meta-parameters too: each inner loop starts from theta's targets and
+    /// Reptile moves theta's targets like its weights.
+    Reptile,
+    /// Each task keeps its own target networks across epochs (like its replay buffer).
+    PerTask,
+}
+
+/// What happens to the Adam moments between inner loops.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OptimizerMode {
+    /// Each task keeps its own Adam moments across epochs.
+    PerTask,
+    /// Zero moments at the start of every inner loop.
+    Fresh,
+}
+
+/// The pre-training protocol. A TOML `[pretrain]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
+pub struct PretrainConfig {
+    /// Epochs. Default 10,000 (paper 4.3).
+    pub epochs: u64,
+    /// Tasks drawn (without replacement) per epoch. Default 3 (paper 4.3).
+    pub tasks_per_epoch: usize,
+    /// Epochs between evaluation rows (one is also written before training). Default 25 (paper 4.3).
+    pub eval_every: u64,
+    /// META: eq. 11's sum or the Reptile code's mean. Default sum (the paper).
+    pub form: Form,
+    /// META: the meta step size, annealed linearly over the epochs.
+    pub eps: EpsSchedule,
+    /// META: target networks between inner loops. Default reptile.
+    pub targets: TargetMode,
+    /// META: Adam moments between inner loops. Default per-task.
+    pub optimizer: OptimizerMode,
+    /// META: threads running an epoch's inner loops (they are independent given theta).
+    /// 0 = one per inner loop. Results do not depend on it. Default 0.
+    pub threads: usize,
+}
+
+impl Default for PretrainConfig {
+    fn default() -> Self {
+        PretrainConfig {
+            epochs: 10_000,
+            tasks_per_epoch: 3,
+            eval_every: 25,
+            form: Form::Sum,
+            eps: EpsSchedule { start: 0.3, end: 0.0 },
+            targets: TargetMode::Reptile,
+            optimizer: OptimizerMode::PerTask,
+            threads: 0,
+        }
+    }
+}
+
+impl PretrainConfig {
+    /// Check the values against the number of training tasks.
+    pub fn validate(&self, n_train: usize) -> Result<()> {
+        check(self.epochs >= 1, "pretrain.epochs", self.epochs, "must be at least 1")?;
+        check(
+            (1..=n_train).contains(&self.tasks_per_epoch),
+            "pretrain.tasks-per-epoch",
+            self.tasks_per_epoch,
+            format!("must be between 1 and {n_train} (the number of training tasks)"),
+        )?;
+        check(self.eval_every >= 1, "pretrain.eval-every", self.eval_every, "must be at least 1")?;
+        for (f, v) in [("pretrain.eps.start", self.eps.start), ("pretrain.eps.end", self.eps.end)] {
+            check(v.is_finite() && (0.0..=10.0).contains(&v), f, v, "must be between 0 and 10")?;
+        }
+        check(self.threads <= 64, "pretrain.threads", self.threads, "must be between 0 and 64")
+    }
+}
+
+/// `k` distinct indices of `0..n` (partial Fisher-Yates, from the task stream).
+fn sample_tasks(n: usize, k: usize, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<usize> {
+    let mut idx: Vec<usize> = (0..n).collect();
+    for i in 0..k {
+        let j = rng.random_range(i..n);
+        idx.swap(i, j);
+    }
+    idx.truncate(k);
+    idx
+}
+
+/// The result of pre-training: the parameters to fine-tune from, and the last evaluation.
+pub struct Pretrained {
+    /// theta (META) or the DR learner's networks.
+    pub maddpg: Maddpg,
+    /// The last evaluation row.
+    pub last: EvalRow,
+}
+
+/// Pre-train with `method` from `learner` (fresh weights, empty replay) on `tasks`.
+#[allow(clippy::too_many_arguments)]
+pub fn pretrain(
+    method: Method,
+    learner: Learner,
+    env: &Env,
+    tasks: &[Task],
+    cfg: &PretrainConfig,
+    eval: &EvalConfig,
+    seed: u64,
+    reporter: &mut dyn Reporter,
+) -> Result<Pretrained> {
+    cfg.validate(tasks.len())?;
+    eval.validate()?;
+    let start = Instant::now();
+    let mut task_rng = stream(seed, Stream::Tasks, 0);
+    let mut eval_env = env.clone();
+    // Per task: its learner (replay buffer, and per the config its targets and Adam state),
+    // its env, rollout buffers and random streams. DR uses only slot 0's learner.
+    let n_slots = if method == Method::Meta { tasks.len() } else { 1 };
+    let mut slots: Vec<Slot> = (0..n_slots)
+        .map(|t| Slot {
+            learner: learner.clone(),
+            env: env.clone(),
+            rollout: Rollout::new(env),
+            rngs: Rngs::new(seed, 1 + t as u64),
+        })
+        .collect();
+    let mut theta = learner.maddpg;
+
+    let report = |theta: &Maddpg, slots: &[Slot], epoch: u64, eval_env: &mut Env, reporter: &mut dyn Reporter| {
+        let mut policy = theta.actor_snapshot();
+        policy.set_noise_std(0.0);
+        let s = evaluate(eval_env, tasks, &mut policy, eval)?;
+        let row = EvalRow {
+            episodes: epoch,
+            env_steps: slots.iter().map(|s| s.learner.env_steps).sum(),
+            updates: slots.iter().map(|s| s.learner.maddpg.updates()).sum(),
+            wall_s: start.elapsed().as_secs_f64(),
+            eval: s,
+        };
+        let flow = reporter.row(&row)?;
+        Ok::<_, Error>((row, flow))
+    };
+    let (mut last, mut flow) = report(&theta, &slots, 0, &mut eval_env, reporter)?;
+    let mut epoch = 0;
+    while flow == Flow::Continue && epoch < cfg.epochs {
+        let chosen = sample_tasks(tasks.len(), cfg.tasks_per_epoch, &mut task_rng);
+        match method {
+            Method::Dr => {
+                let slot = &mut slots[0];
+                for &t in &chosen {
+                    slot.env.set_task(tasks[t])?;
+                    slot.learner.train_episode(&mut slot.env, &mut slot.rollout, &mut slot.rngs)?;
+                }
+                theta = slot.learner.maddpg.clone();
+            }
+            Method::Meta => {
+                for &t in &chosen {
+                    let s = &mut slots[t];
+                    s.learner.maddpg.set_params(theta.params())?;
+                    if cfg.targets == TargetMode::Reptile {
+                        s.learner.maddpg.target_params_mut().copy_from_slice(theta.target_params());
+                    }
+                    if cfg.optimizer == OptimizerMode::Fresh {
+                        s.learner.maddpg.reset_optimizer();
+                    }
+                    s.learner.maddpg.write_actor_snapshot(&mut s.learner.policy)?;
+                    s.env.set_task(tasks[t])?;
+                }
+                run_inner_loops(&mut slots, &chosen, cfg.threads)?;
+                let phis: Vec<&[f32]> = chosen.iter().map(|&t| slots[t].learner.maddpg.params()).collect();
+                let eps = cfg.eps.at(epoch, cfg.epochs);
+                meta_step(theta.params_mut(), &phis, eps, cfg.form);
+                if cfg.targets == TargetMode::Reptile {
+                    let phis: Vec<&[f32]> = chosen.iter().map(|&t| slots[t].learner.maddpg.target_params()).collect();
+                    meta_step(theta.target_params_mut(), &phis, eps, cfg.form);
+                }
+                if let Some(k) = theta.params().iter().position(|w| !w.is_finite()) {
+                    let what = crate::learner::weight_name(theta.layout(), k);
+                    return Err(Error::NonFinite { what: format!("meta {what}"), place: format!("epoch {epoch}") });
+                }
+            }
+        }
+        epoch += 1;
+        let steps: u64 = slots.iter().map(|s| s.learner.env_steps).sum();
+        flow = reporter.progress(epoch, steps);
+        if epoch % cfg.eval_every == 0 || epoch == cfg.epochs || flow == Flow::Stop {
+            let (r, f) = report(&theta, &slots, epoch, &mut eval_env, reporter)?;
+            last = r;
+            if flow == Flow::Continue {
+                flow = f;
+            }
+        }
+    }
+    Ok(Pretrained { maddpg: theta, last })
+}
+
+struct Slot {
+    learner: Learner,
+    env: Env,
+    rollout: Rollout,
+    rngs: Rngs,
+}
+
+/// One exploring episode (with its inner updates) for each chosen slot, on up to `threads`
+/// threads. Slots are independent, so the result is the same for any thread count.
+fn run_inner_loops(slots: &mut [Slot], chosen: &[usize], threads: usize) -> Result<()> {
+    let threads = if threads == 0 { chosen.len() } else { threads.min(chosen.len()) };
+    let mut work: Vec<&mut Slot> =
+        slots.iter_mut().enumerate().filter(|(i, _)| chosen.contains(i)).map(|(_, s)| s).collect();
+    if threads <= 1 {
+        for s in work {
+            s.learner.train_episode(&mut s.env, &mut s.rollout, &mut s.rngs)?;
+        }
+        return Ok(());
+    }
+    let per = work.len().div_ceil(threads);
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = work
+            .chunks_mut(per)
+            .map(|group| {
+                scope.spawn(move || -> Result<()> {
+                    for s in group.iter_mut() {
+                        s.learner.train_episode(&mut s.env, &mut s.rollout, &mut s.rngs)?;
+                    }
+                    Ok(())
+                })
+            })
+            .collect();
+        handles.into_iter().try_for_each(|h| h.join().expect("inner loop thread panicked"))
+    })
+}

@@ -1,0 +1,157 @@
+//! The real `chrono train` binary on tiny configs: outputs, determinism, bad configs.
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn chrono(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_chrono"))
+        .args(args)
+        .env("RAYON_NUM_THREADS", "1")
+        .env("CANDLE_NUM_THREADS", "1")
+        .output()
+        .expect("run chrono")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("chrono-train-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn write(path: &Path, text: &str) {
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    std::fs::write(path, text).unwrap();
+}
+
+const TINY: &str = r#"
+[run]
+kind = "maddpg"
+[tasks]
+task = 4
+[train]
+episodes = 12
+eval-every = 4
+[schedule]
+warmup = 64
+update-every = 5
+[eval]
+episodes = 5
+[maddpg]
+batch_size = 32
+hidden = 16
+"#;
+
+/// The CSV without its wall-clock column (the only field that may differ between two runs).
+fn without_wall(csv: &str) -> String {
+    csv.lines()
+        .map(|l| l.split(',').enumerate().filter(|(i, _)| *i != 3).map(|(_, f)| f).collect::<Vec<_>>().join(","))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn tiny_training_run_writes_its_outputs_and_repeats_bit_for_bit() {
+    let cfg = tmp("cfg").join("tiny.toml");
+    write(&cfg, TINY);
+    let (a, b) = (tmp("a"), tmp("b"));
+    for d in [&a, &b] {
+        let o = chrono(&["train", "--config", cfg.to_str().unwrap(), "--seed", "5", "--out", d.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(out.contains("env steps/s") && out.contains("updates/s"), "{out}");
+    }
+    let csv = std::fs::read_to_string(a.join("train.csv")).unwrap();
+    let rows: Vec<&str> = csv.lines().collect();
+    assert_eq!(rows[0], "episode,env_steps,updates,wall_s,mean_return,ci95,std,n");
+    assert_eq!(rows.len(), 1 + 4, "rows at episodes 0, 4, 8, 12");
+    let last: Vec<&str> = rows[4].split(',').collect();
+    assert_eq!((last[0], last[1]), ("12", "300"));
+    assert!(last[2].parse::<u64>().unwrap() > 0, "it updated");
+    assert_eq!(without_wall(&csv), without_wall(&std::fs::read_to_string(b.join("train.csv")).unwrap()));
+    let ck = std::fs::read(a.join("checkpoint.safetensors")).unwrap();
+    let ck2 = std::fs::read(b.join("checkpoint.safetensors")).unwrap();
+    let first_diff = ck.iter().zip(&ck2).position(|(x, y)| x != y);
+    assert!(
+        ck.len() == ck2.len() && first_diff.is_none(),
+        "checkpoints differ (sizes {} {}, first differing byte {first_diff:?})",
+        ck.len(),
+        ck2.len()
+    );
+    let resolved = std::fs::read_to_string(a.join("config.toml")).unwrap();
+    assert!(resolved.contains("seed = 5") && resolved.contains("[maddpg]"), "{resolved}");
+    assert!(std::fs::read_to_string(a.join("command.txt")).unwrap().contains("git-commit"));
+    let refs = std::fs::read_to_string(a.join("references.csv")).unwrap();
+    assert!(refs.starts_with("policy,mean_return") && refs.contains("scripted,"), "{refs}");
+    // Another seed gives another run.
+    let c = tmp("c");
+    assert!(chrono(&["train", "--config", cfg.to_str().unwrap(), "--seed", "6", "--out", c.to_str().unwrap()])
+        .status
+        .success());
+    assert_ne!(without_wall(&csv), without_wall(&std::fs::read_to_string(c.join("train.csv")).unwrap()));
+    // A run directory is never overwritten.
+    let o = chrono(&["train", "--config", cfg.to_str().unwrap(), "--out", a.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("already holds a run"));
+}
+
+#[test]
+fn a_run_without_a_seed_records_the_one_it_drew() {
+    let cfg = tmp("cfg2").join("tiny.toml");
+    write(&cfg, TINY);
+    let d = tmp("noseed");
+    assert!(chrono(&["train", "--config", cfg.to_str().unwrap(), "--episodes", "1", "--out", d.to_str().unwrap()])
+        .status
+        .success());
+    let resolved = std::fs::read_to_string(d.join("config.toml")).unwrap();
+    assert!(resolved.lines().any(|l| l.starts_with("seed = ")), "{resolved}");
+}
+
+#[test]
+fn bad_configs_fail_with_one_line_naming_the_key() {
+    let dir = tmp("bad");
+    for (text, sets, needle) in [
+        ("[env]\nbetta = 1.0\n", vec![], "unknown field `betta`"),
+        ("[env]\nbeta = -1.0\n", vec![], "env.beta = -1"),
+        ("[tasks]\ntask = 9\n", vec![], "tasks.task = 9: must be between 0 and 5"),
+        ("", vec!["--set", "maddpg.gamma=2"], "maddpg.gamma = 2"),
+        ("", vec!["--set", "schedule.update-every=0"], "schedule.update-every = 0"),
+        ("[env\n", vec![], ":1:"),
+    ] {
+        let cfg = dir.join("bad.toml");
+        write(&cfg, text);
+        let mut args = vec!["train", "--config", cfg.to_str().unwrap(), "--out", "/nonexistent/never"];
+        args.extend(sets.iter());
+        let o = chrono(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{text}: {err}");
+        assert!(err.contains(needle), "{text}: {err}");
+        assert!(err.contains("bad.toml"), "names the file: {err}");
+        assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    }
+    let o = chrono(&["train", "--config", "/nonexistent.toml"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn shipped_configs_parse() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    let mut n = 0;
+    for e in std::fs::read_dir(&root).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "toml") {
+            // --episodes 0 is rejected after parsing: a cheap way to parse without training.
+            let o = chrono(&[
+                "train",
+                "--config",
+                p.to_str().unwrap(),
+                "--set",
+                "train.episodes=0",
+                "--out",
+                "/nonexistent/x",
+            ]);
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(err.contains("train.episodes = 0"), "{}: {err}", p.display());
+            n += 1;
+        }
+    }
+    assert!(n >= 1);
+}
