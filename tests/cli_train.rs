@@ -155,3 +155,88 @@ fn shipped_configs_parse() {
     }
     assert!(n >= 1);
 }
+
+fn run_in(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_chrono")).args(args).current_dir(dir).output().expect("run chrono")
+}
+
+const TINY_META: &str = r#"
+[run]
+kind = "meta"
+[pretrain]
+epochs = 6
+eval-every = 3
+[schedule]
+warmup = 32
+update-every = 5
+[eval]
+episodes = 3
+[maddpg]
+batch_size = 16
+hidden = 8
+"#;
+
+/// META and DR pre-train through the real binary, and `chrono eval --task 5` right after picks
+/// the newest training run, fine-tunes it and writes eval-task5.csv.
+#[test]
+fn pretrain_then_eval_end_to_end() {
+    let work = tmp("e2e");
+    std::fs::create_dir_all(&work).unwrap();
+    let w = |a: &[&str]| {
+        let o = run_in(&work, a);
+        assert!(o.status.success(), "{a:?}: {}", String::from_utf8_lossy(&o.stderr));
+        o
+    };
+    // No training run yet: a clear message, exit 2.
+    let o = run_in(&work, &["eval", "--task", "5"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("train first"));
+
+    write(&work.join("meta.toml"), TINY_META);
+    write(&work.join("dr.toml"), &TINY_META.replace("kind = \"meta\"", "kind = \"dr\""));
+    w(&["train", "--config", "dr.toml", "--seed", "1"]);
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    w(&["train", "--config", "meta.toml", "--seed", "1"]);
+    let runs: Vec<_> = std::fs::read_dir(work.join("runs")).unwrap().map(|e| e.unwrap().path()).collect();
+    assert_eq!(runs.len(), 2);
+    for r in &runs {
+        let csv = std::fs::read_to_string(r.join("train.csv")).unwrap();
+        assert!(csv.starts_with("epoch,env_steps,updates"), "{csv}");
+        assert_eq!(csv.lines().count(), 1 + 3, "rows at epochs 0, 3, 6");
+        assert!(csv.lines().last().unwrap().starts_with("6,450,"), "6 epochs x 3 tasks x 25 steps: {csv}");
+    }
+    let o = w(&["eval", "--task", "5", "--episodes", "4", "--eval-every", "2", "--seed", "2"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("using the newest training run") && err.contains("meta__s1"), "{err}");
+    let out = String::from_utf8_lossy(&o.stdout);
+    let csv_path = out.split("; ").last().unwrap().trim();
+    let csv = std::fs::read_to_string(work.join(csv_path)).unwrap();
+    let eps: Vec<&str> = csv.lines().skip(1).map(|l| l.split(',').next().unwrap()).collect();
+    assert_eq!(eps, ["0", "2", "4"], "{csv}");
+    assert!(csv_path.ends_with("eval-task5.csv"));
+
+    // RANDOM baseline, and a policy rollout of the fine-tuned checkpoint.
+    w(&["eval", "--task", "4", "--init", "random", "--episodes", "2", "--eval-every", "1", "--config", "meta.toml"]);
+    let ck = runs.iter().find(|r| r.to_string_lossy().contains("meta")).unwrap().join("checkpoint.safetensors");
+    let o = w(&["rollout", "--task", "4", "--seed", "1", "--policy", ck.to_str().unwrap(), "--out", "t.csv"]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("mean team return"));
+
+    // A checkpoint of the wrong shape: exit 1, the file and the tensor named.
+    let o = run_in(&work, &["eval", "--task", "4", "--checkpoint", ck.to_str().unwrap(), "--set", "maddpg.hidden=32"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("checkpoint.safetensors") && err.contains("actor.fc1"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    // A task outside the catalogue: exit 2.
+    let o = run_in(&work, &["eval", "--task", "6", "--checkpoint", ck.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--task 6: must be between 0 and 5"));
+    // A truncated checkpoint: exit 1, no panic.
+    let bytes = std::fs::read(&ck).unwrap();
+    let cut = work.join("cut.safetensors");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let o = run_in(&work, &["eval", "--task", "4", "--checkpoint", cut.to_str().unwrap(), "--config", "meta.toml"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("cut.safetensors") && !err.contains("panicked"), "{err}");
+}

@@ -116,6 +116,20 @@ pub fn named_policy(name: &str, task: Task, beta: f64) -> Result<Box<dyn Policy>
         "random" => Box::new(RandomPolicy),
         "zero" => Box::new(ZeroPolicy),
         "scripted" => Box::new(ScriptedPolicy::new(task, beta)),
+        path if std::path::Path::new(path).is_file() => {
+            let (n, d, h) = chrono_maddpg::read_dims(path).with_context(|| format!("--policy {path}"))?;
+            if n != task.n_agents() {
+                return Err(Usage(format!(
+                    "--policy {path}: the checkpoint has {n} agents, the rollout {} (use --agents {n})",
+                    task.n_agents()
+                ))
+                .into());
+            }
+            let mut p =
+                chrono_maddpg::Checkpoint::load_actors(path, n, d, h).with_context(|| format!("--policy {path}"))?;
+            p.set_noise_std(0.0);
+            Box::new(p)
+        }
         other => {
             return Err(Usage(format!(
                 "--policy {other}: must be random, zero, scripted or a checkpoint file (none found at that path)"
