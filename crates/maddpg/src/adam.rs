@@ -43,6 +43,7 @@ impl AdamState {
     /// Clip then apply one Adam step with bias-correction exponent `t` to the tensors
     /// `specs[range]` of `layout`. Stops with [`Error::NonFinite`] before touching anything if a
     /// gradient norm is NaN or infinite.
+    #[allow(clippy::too_many_arguments)] // internal; every argument is a distinct role
     pub(crate) fn step_tensors(
         &mut self,
         layout: &ParamLayout,
@@ -56,7 +57,7 @@ impl AdamState {
         for s in &layout.specs[range.clone()] {
             let g = &mut grads[s.offset..s.offset + s.len];
             for (agent, ga) in g.chunks_exact_mut(s.per_agent).enumerate() {
-                let norm = ga.iter().map(|&x| x as f64 * x as f64).sum::<f64>().sqrt();
+                let norm = sum_sq(ga).sqrt();
                 if !norm.is_finite() {
                     return Err(Error::NonFinite { what: format!("{} gradient", s.name), agent, update });
                 }
@@ -90,13 +91,28 @@ impl AdamState {
 /// subnormal floats after ~800 steps (`0.9^t`), and subnormal arithmetic is ~100x slower on
 /// x86: an update got 4x slower after a few thousand steps. Flushing them to 0 changes the
 /// step by less than `1e-38 / eps`.
+/// Sum of squares with 16 independent f32 lanes (a fixed order, so deterministic; a single
+/// sequential accumulator cannot be vectorised and was ~10% of a B=64 update), then f64.
+fn sum_sq(x: &[f32]) -> f64 {
+    let mut lanes = [0f32; 16];
+    let chunks = x.chunks_exact(16);
+    let tail = chunks.remainder();
+    for c in chunks {
+        for (l, &v) in lanes.iter_mut().zip(c) {
+            *l += v * v;
+        }
+    }
+    let mut total: f64 = lanes.iter().map(|&l| l as f64).sum();
+    for &v in tail {
+        total += v as f64 * v as f64;
+    }
+    total
+}
+
 #[inline(always)]
 fn flush_denormal(x: f32) -> f32 {
-    if x.abs() < f32::MIN_POSITIVE {
-        0.0
-    } else {
-        x
-    }
+    // Bit-mask select (vectorises; an `if` here compiled to a branch in the Adam loop).
+    f32::from_bits(x.to_bits() & ((x.abs() >= f32::MIN_POSITIVE) as u32).wrapping_neg())
 }
 
 #[cfg(test)]

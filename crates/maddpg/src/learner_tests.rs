@@ -151,14 +151,14 @@ fn critic_input_is_all_obs_then_all_actions_in_agent_order() {
         p[o(ix::C_B3)] = -10.0;
         m.set_params(&p).unwrap();
         let q = m.q_values(&b).unwrap();
-        for k in 0..b.len() {
+        for (k, &qk) in q.iter().enumerate().take(b.len()) {
             let want = if col < N * D {
                 b.obs[((col / D) * b.len() + k) * D + col % D]
             } else {
                 let a = col - N * D;
                 b.act[((a / 2) * b.len() + k) * 2 + a % 2]
             };
-            assert!((q[k] - want).abs() < 1e-5, "col {col} row {k}: {} vs {want}", q[k]);
+            assert!((qk - want).abs() < 1e-5, "col {col} row {k}: {qk} vs {want}");
             assert_eq!(b.x[k * c + col], want);
         }
     }
@@ -234,9 +234,9 @@ fn a_critic_step_reduces_the_critic_loss_on_a_fixed_batch() {
     let gamma = m.config().gamma;
     let before = m.update(&b).unwrap().critic_loss;
     let after = f64s(m.params());
-    for i in 0..N {
+    for (i, &l_before) in before.iter().enumerate() {
         let l_after = ref_critic_loss(m.layout(), &after, &target, &b, gamma, i);
-        assert!(l_after < before[i] as f64, "agent {i}: {l_after} !< {}", before[i]);
+        assert!(l_after < l_before as f64, "agent {i}: {l_after} !< {l_before}");
     }
 }
 
