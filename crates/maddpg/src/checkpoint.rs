@@ -252,6 +252,39 @@ impl Maddpg {
     }
 }
 
+/// The `(n_agents, obs_dim, hidden)` a checkpoint records in its header (to build the right
+/// layout before loading it, e.g. for `chrono rollout --policy FILE`).
+pub fn read_dims(path: impl AsRef<Path>) -> Result<(usize, usize, usize)> {
+    let path = path.as_ref();
+    let bytes = read_file(path)?;
+    let bad = |reason: String| Error::CheckpointFormat { path: path.to_path_buf(), reason };
+    let (_, meta) = SafeTensors::read_metadata(&bytes).map_err(|e| bad(e.to_string()))?;
+    let format = meta
+        .metadata()
+        .as_ref()
+        .and_then(|m| m.get("format"))
+        .ok_or_else(|| bad("no `format` metadata: not a chrono checkpoint".into()))?;
+    let mut it = format.split_whitespace();
+    if it.next() != Some(FORMAT) {
+        return Err(bad(format!("format {format:?}, expected {FORMAT}")));
+    }
+    let mut dims = [None; 3];
+    for kv in it {
+        let (k, v) = kv.split_once('=').ok_or_else(|| bad(format!("bad metadata entry {kv:?}")))?;
+        let v: usize = v.parse().map_err(|_| bad(format!("bad metadata entry {kv:?}")))?;
+        match k {
+            "n_agents" => dims[0] = Some(v),
+            "obs_dim" => dims[1] = Some(v),
+            "hidden" => dims[2] = Some(v),
+            _ => {}
+        }
+    }
+    match dims {
+        [Some(n), Some(d), Some(h)] => Ok((n, d, h)),
+        _ => Err(bad(format!("metadata {format:?} lacks n_agents, obs_dim or hidden"))),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -368,38 +401,5 @@ mod tests {
         assert!(msg.contains("m.safetensors") && msg.contains("`target.critic.fc2.weight`"), "{msg}");
         // Actors alone are enough for acting.
         assert!(Checkpoint::load_actors(&path, 2, 4, 8).is_ok());
-    }
-}
-
-/// The `(n_agents, obs_dim, hidden)` a checkpoint records in its header (to build the right
-/// layout before loading it, e.g. for `chrono rollout --policy FILE`).
-pub fn read_dims(path: impl AsRef<Path>) -> Result<(usize, usize, usize)> {
-    let path = path.as_ref();
-    let bytes = read_file(path)?;
-    let bad = |reason: String| Error::CheckpointFormat { path: path.to_path_buf(), reason };
-    let (_, meta) = SafeTensors::read_metadata(&bytes).map_err(|e| bad(e.to_string()))?;
-    let format = meta
-        .metadata()
-        .as_ref()
-        .and_then(|m| m.get("format"))
-        .ok_or_else(|| bad("no `format` metadata: not a chrono checkpoint".into()))?;
-    let mut it = format.split_whitespace();
-    if it.next() != Some(FORMAT) {
-        return Err(bad(format!("format {format:?}, expected {FORMAT}")));
-    }
-    let mut dims = [None; 3];
-    for kv in it {
-        let (k, v) = kv.split_once('=').ok_or_else(|| bad(format!("bad metadata entry {kv:?}")))?;
-        let v: usize = v.parse().map_err(|_| bad(format!("bad metadata entry {kv:?}")))?;
-        match k {
-            "n_agents" => dims[0] = Some(v),
-            "obs_dim" => dims[1] = Some(v),
-            "hidden" => dims[2] = Some(v),
-            _ => {}
-        }
-    }
-    match dims {
-        [Some(n), Some(d), Some(h)] => Ok((n, d, h)),
-        _ => Err(bad(format!("metadata {format:?} lacks n_agents, obs_dim or hidden"))),
     }
 }
