@@ -1,0 +1,118 @@
+//! The error type of the reporting library.
+//!
+//! Every variant names what a user has to fix: the file and line of a bad CSV field, the method and
+//! step missing from a table, the statistic that is undefined for the sample given.
+
+use std::path::PathBuf;
+
+/// Everything that can stop a report, a table or a figure.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A run CSV (or references CSV) could not be opened or read.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the OS said.
+        source: std::io::Error,
+    },
+    /// The CSV was malformed (unbalanced quotes, ragged rows, bad UTF-8).
+    #[error("{}: line {line}: {message}", path.display())]
+    Csv {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: u64,
+        /// What the CSV reader said.
+        message: String,
+    },
+    /// The header is not the one runs write.
+    #[error("{}: bad header `{found}`, expected `{expected}`", path.display())]
+    BadHeader {
+        /// The file.
+        path: PathBuf,
+        /// The header found (comma-joined).
+        found: String,
+        /// The header expected.
+        expected: String,
+    },
+    /// A field that must be a number is not one (or is NaN / infinite).
+    #[error("{}: line {line}: column `{column}` = `{value}` is not a finite number", path.display())]
+    NotANumber {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: u64,
+        /// Column name.
+        column: String,
+        /// The text found.
+        value: String,
+    },
+    /// A CSV with a header and no rows.
+    #[error("{}: no data rows", path.display())]
+    EmptyCurve {
+        /// The file.
+        path: PathBuf,
+    },
+    /// Two seeds of one method were evaluated at different points, so they cannot be averaged.
+    #[error("x grids differ: {} vs {}: {detail}", first.display(), other.display())]
+    GridMismatch {
+        /// The first curve (the reference grid).
+        first: PathBuf,
+        /// The curve that differs.
+        other: PathBuf,
+        /// Where they differ.
+        detail: String,
+    },
+    /// A statistic was asked of too few values (e.g. a standard deviation of one value).
+    #[error("{what} needs at least {needed} values, got {got}")]
+    TooFew {
+        /// The statistic.
+        what: &'static str,
+        /// Minimum count.
+        needed: usize,
+        /// Count given.
+        got: usize,
+    },
+    /// A value outside its domain (a probability outside (0, 1), df <= 0, NaN in a sample, ...).
+    #[error("{what} = {value}: {expected}")]
+    Domain {
+        /// The argument.
+        what: &'static str,
+        /// The value given.
+        value: String,
+        /// What is allowed.
+        expected: String,
+    },
+    /// A statistic that is undefined for this sample (e.g. Welch's t when both samples are constant).
+    #[error("{0}")]
+    Undefined(String),
+    /// A table asked for a fine-tuning step that a method's curves do not contain.
+    #[error("method {method}: no evaluation at {step} env steps (grid: {grid})")]
+    MissingStep {
+        /// The method.
+        method: String,
+        /// The step asked for.
+        step: u64,
+        /// A short description of the grid that was there.
+        grid: String,
+    },
+    /// A method has no seeds.
+    #[error("method {0}: no runs")]
+    NoRuns(String),
+    /// Drawing or encoding a figure failed.
+    #[error("{}: {message}", path.display())]
+    Plot {
+        /// The output file.
+        path: PathBuf,
+        /// What plotters or the encoder said.
+        message: String,
+    },
+}
+
+/// Result alias.
+pub type Result<T> = std::result::Result<T, Error>;
+
+pub(crate) fn domain(what: &'static str, value: impl ToString, expected: impl Into<String>) -> Error {
+    Error::Domain { what, value: value.to_string(), expected: expected.into() }
+}

@@ -1,0 +1,24 @@
+//! chrono-report: turns run CSVs into the paper's tables and figures.
+//!
+//! The experiment writes one CSV per run (a seed of a method on a task); this crate reads them,
+//! aligns the seeds, and produces what Hu et al. 2023 report: learning curves with a shaded 95%
+//! band (Figures 5-9), and Tables 1-2 (mean ± 95% CI at fixed fine-tuning steps) with our numbers
+//! next to the paper's. Two additions the paper lacks, because 5 seeds are few: the interquartile
+//! mean with rliable's stratified bootstrap interval, and Welch's t-test of META vs DR.
+//!
+//! The library takes data in memory (method -> seeds -> curve) and leaves the run-directory layout
+//! to the CLI; randomness (the bootstrap) comes from a seed the caller passes, so a report is
+//! reproducible bit for bit.
+//!
+//! - [`stats`]: mean, std, t interval, IQM, stratified bootstrap, Welch's t-test, Student t.
+//! - [`curves`]: read and validate run CSVs, average seeds into a [`Band`].
+//! - [`tables`]: `tables.md` (Tables 1-2) and the reference policies' rows.
+//! - [`plot`]: SVG / PNG figures with an embedded font (no system fontconfig needed).
+
+pub mod curves;
+pub mod error;
+pub mod stats;
+
+pub use curves::{aggregate, read_curves, Band, Curve, Row, XAxis};
+pub use error::{Error, Result};
+pub use stats::{BootstrapCi, Summary, Welch};
