@@ -17,11 +17,13 @@
 
 pub mod curves;
 pub mod error;
+pub mod plot;
 pub mod stats;
 pub mod tables;
 
 pub use curves::{aggregate, read_curves, Band, Curve, Row, XAxis};
 pub use error::{Error, Result};
+pub use plot::{plot_curves, plot_panels, LegendPosition, Panel, PlotSpec, Series};
 pub use stats::{BootstrapCi, Summary, Welch};
 pub use tables::{
     compute_table, read_references, render_reference_rows, render_table, render_tables, MethodRuns, ReferenceRow,

@@ -248,7 +248,7 @@ fn fmt_summary(s: &Summary) -> String {
 }
 
 /// `10,000`.
-fn thousands(v: u64) -> String {
+pub(crate) fn thousands(v: u64) -> String {
     let s = v.to_string();
     let mut out = String::new();
     for (i, c) in s.chars().enumerate() {
