@@ -14,6 +14,34 @@
 //! - [`curves`]: read and validate run CSVs, average seeds into a [`Band`].
 //! - [`tables`]: `tables.md` (Tables 1-2) and the reference policies' rows.
 //! - [`plot`]: SVG / PNG figures with an embedded font (no system fontconfig needed).
+//!
+//! ```no_run
+//! use chrono_report::*;
+//! # fn main() -> chrono_report::Result<()> {
+//! // The CLI decides where runs live; here, seeds 0..5 of each method on task 4.
+//! let runs = |m: &str| -> Result<Vec<Curve>> {
+//!     read_curves(&(0..5).map(|s| format!("runs/{m}-s{s}/eval-task4.csv")).collect::<Vec<_>>())
+//! };
+//! let task4 = TaskRuns {
+//!     task: 4,
+//!     methods: vec![
+//!         MethodRuns { method: "META".into(), seeds: runs("meta")? },
+//!         MethodRuns { method: "DR".into(), seeds: runs("dr")? },
+//!         MethodRuns { method: "RANDOM".into(), seeds: runs("random")? },
+//!     ],
+//!     references: read_references("runs/meta-s0/references.csv")?,
+//! };
+//! std::fs::write("tables.md", render_tables(&[task4.clone()], &TableSpec::default())?).ok();
+//! let series = task4
+//!     .methods
+//!     .iter()
+//!     .map(|m| Ok(Series::from_band(m.method.clone(), &aggregate(&m.seeds)?, XAxis::EnvSteps)))
+//!     .collect::<Result<Vec<_>>>()?;
+//! plot_curves(&series, &PlotSpec::fine_tuning("Figure 6: task 4"), "fig6-task4.svg")?;
+//! plot_curves(&series, &PlotSpec::fine_tuning("Figure 6: task 4"), "fig6-task4.png")?;
+//! # Ok(())
+//! # }
+//! ```
 
 pub mod curves;
 pub mod error;
@@ -26,6 +54,6 @@ pub use error::{Error, Result};
 pub use plot::{plot_curves, plot_panels, LegendPosition, Panel, PlotSpec, Series};
 pub use stats::{BootstrapCi, Summary, Welch};
 pub use tables::{
-    compute_table, read_references, render_reference_rows, render_table, render_tables, MethodRuns, ReferenceRow,
-    TableSpec, TaskRuns, TaskTable,
+    compute_table, paper_cell, read_references, render_reference_rows, render_table, render_tables, values_at,
+    MethodRuns, ReferenceRow, TableSpec, TaskRuns, TaskTable, PAPER_STEPS,
 };

@@ -262,3 +262,22 @@ fn references_csv_round_trip() {
 fn print_sample_tables_md() {
     println!("{}", render_tables(&paper_like_tasks(), &TableSpec::default()).unwrap());
 }
+
+#[test]
+fn a_methods_bootstrap_does_not_depend_on_the_other_rows() {
+    // Each (task, method) has its own named ChaCha8 stream: adding or removing a row must not move
+    // another row's interval.
+    let spec = TableSpec { bootstrap_reps: 3000, bootstrap_seed: 2, ..TableSpec::default() };
+    let mut full = paper_like_tasks().remove(0);
+    // 12 distinct seeds, so the bootstrap distribution is fine-grained enough for a seed to show.
+    let offsets: Vec<f64> = (0..12).map(|i| (i as f64 * 1.37).sin() * 3.0).collect();
+    full.methods[1] = method("DR", -45.0, -52.0, &offsets);
+    let mut alone = full.clone();
+    alone.methods.retain(|m| m.method == "DR");
+    let a = compute_table(&full, &spec).unwrap();
+    let b = compute_table(&alone, &spec).unwrap();
+    assert_eq!(a.rows[1].iqm, b.rows[0].iqm);
+    // ...while another bootstrap seed does move it.
+    let c = compute_table(&alone, &TableSpec { bootstrap_seed: 3, ..spec.clone() }).unwrap();
+    assert_ne!(b.rows[0].iqm, c.rows[0].iqm);
+}
