@@ -285,12 +285,18 @@ pub fn regularized_incomplete_beta(a: f64, b: f64, x: f64) -> Result<f64> {
     if x == 0.0 || x == 1.0 {
         return Ok(x);
     }
-    let ln_front = ln_gamma(a + b) - ln_gamma(a) - ln_gamma(b) + a * x.ln() + b * (-x).ln_1p();
+    Ok(inc_beta(a, b, x, 1.0 - x))
+}
+
+/// I_x(a, b) with `y = 1 - x` passed in, so a caller that knows `1 - x` more exactly than the
+/// subtraction gives (Student t: `t^2 / (df + t^2)`) keeps its precision. 0 < x < 1.
+fn inc_beta(a: f64, b: f64, x: f64, y: f64) -> f64 {
+    let ln_front = ln_gamma(a + b) - ln_gamma(a) - ln_gamma(b) + a * x.ln() + b * y.ln();
     let front = ln_front.exp();
     if x < (a + 1.0) / (a + b + 2.0) {
-        Ok(front * beta_cf(a, b, x) / a)
+        front * beta_cf(a, b, x) / a
     } else {
-        Ok(1.0 - front * beta_cf(b, a, 1.0 - x) / b)
+        1.0 - front * beta_cf(b, a, y) / b
     }
 }
 
@@ -304,9 +310,10 @@ fn check_df(df: f64) -> Result<()> {
 
 /// Survival function of Student's t, `P(T_df > t)`, for any real df > 0.
 ///
-/// Both branches evaluate the incomplete beta at an argument <= 1/2, so neither tail loses
-/// precision to cancellation: for t^2 >= df, `sf = I_{df/(df+t^2)}(df/2, 1/2) / 2`; otherwise
-/// `sf = 1/2 - I_{t^2/(df+t^2)}(1/2, df/2) / 2` (for t >= 0, mirrored for t < 0).
+/// `P(T > |t|) = I_x(df/2, 1/2) / 2` with `x = df / (df + t^2)` and `1 - x = t^2 / (df + t^2)` both
+/// formed directly; the incomplete beta picks the side of its continued fraction that converges,
+/// so the small tail is computed without cancellation (e.g. `P(T_250.5 < -6.5) = 2.156e-10` to
+/// full precision, where `1/2 - I_{1-x}(1/2, df/2) / 2` would lose 7 digits).
 pub fn student_t_sf(t: f64, df: f64) -> Result<f64> {
     check_df(df)?;
     if t.is_nan() {
@@ -318,13 +325,16 @@ pub fn student_t_sf(t: f64, df: f64) -> Result<f64> {
     if df.is_infinite() {
         return Err(domain("degrees of freedom", df, "finite df"));
     }
+    if t == 0.0 {
+        return Ok(0.5);
+    }
     let t2 = t * t;
-    let upper = if t2 >= df {
-        0.5 * regularized_incomplete_beta(0.5 * df, 0.5, df / (df + t2))?
-    } else {
-        0.5 - 0.5 * regularized_incomplete_beta(0.5, 0.5 * df, t2 / (df + t2))?
-    };
-    Ok(if t >= 0.0 { upper } else { 1.0 - upper })
+    if t2.is_infinite() {
+        return Ok(if t > 0.0 { 0.0 } else { 1.0 });
+    }
+    let (x, y) = (df / (df + t2), t2 / (df + t2));
+    let upper = 0.5 * inc_beta(0.5 * df, 0.5, x, y);
+    Ok(if t > 0.0 { upper } else { 1.0 - upper })
 }
 
 /// Cumulative distribution function of Student's t, `P(T_df <= t)`, for any real df > 0.

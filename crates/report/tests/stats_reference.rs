@@ -58,7 +58,9 @@ fn t975_df4_is_the_table_value() {
 fn t_cdf_matches_scipy() {
     for f in cases("t_cdf") {
         let (t, df, want) = (f[0][0], f[1][0], f[2][0]);
-        close(student_t_cdf(t, df).unwrap(), want, 1e-11, 1e-15, &format!("t.cdf({t}, {df})"));
+        // Relative everywhere, so the far tails (down to 1e-200) count as much as the middle; a
+        // subtraction `1/2 - I/2` in the tail once lost 7 digits at t = -6.5, df = 250.5.
+        close(student_t_cdf(t, df).unwrap(), want, 1e-12, 0.0, &format!("t.cdf({t}, {df})"));
     }
 }
 
@@ -107,7 +109,7 @@ fn welch_matches_scipy_ttest_ind() {
         let what = format!("ttest_ind({xs:?}, {ys:?}, equal_var=False)");
         close(w.t, want[0], 1e-11, 1e-13, &what);
         close(w.df, want[1], 1e-11, 0.0, &what);
-        close(w.p, want[2], 1e-9, 1e-15, &what);
+        close(w.p, want[2], 1e-10, 0.0, &what);
     }
 }
 
@@ -161,4 +163,11 @@ fn bootstrap_is_stratified() {
     let strata = vec![vec![0.0; 5], vec![100.0; 5]];
     let ci = stratified_bootstrap_iqm(&strata, 2000, &mut rng(5)).unwrap();
     assert_eq!((ci.lo, ci.point, ci.hi), (50.0, 50.0, 50.0));
+}
+
+#[test]
+fn t_cdf_small_tail_with_large_df_keeps_its_digits() {
+    // Regression: the first version computed this tail as 1/2 - I_{t²/(df+t²)}(1/2, df/2)/2 whenever
+    // t² < df and lost 7 digits to cancellation. scipy.stats.t.cdf(-6.5, 250.5) (mpmath agrees).
+    close(student_t_cdf(-6.5, 250.5).unwrap(), 2.1561343679284668e-10, 1e-12, 0.0, "t.cdf(-6.5, 250.5)");
 }
