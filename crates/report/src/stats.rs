@@ -346,7 +346,8 @@ pub fn student_t_cdf(t: f64, df: f64) -> Result<f64> {
 /// (`scipy.stats.t.ppf(p, df)`).
 ///
 /// Solved by bisection on the survival function until the bracket stops shrinking in f64, so the
-/// result is as exact as the CDF (about 1e-14 relative); e.g. `t_{0.975, 4} = 2.7764451051977987`.
+/// result is as exact as the CDF (it agrees with scipy to 1e-12 relative or better over the tested
+/// p and df); e.g. `t_{0.975, 4} = 2.7764451051977987`.
 pub fn student_t_quantile(p: f64, df: f64) -> Result<f64> {
     check_df(df)?;
     if !(p > 0.0 && p < 1.0) {
