@@ -137,7 +137,9 @@ fn shipped_configs_parse() {
     let mut n = 0;
     for e in std::fs::read_dir(&root).unwrap() {
         let p = e.unwrap().path();
-        if p.extension().is_some_and(|x| x == "toml") {
+        // Experiment files (`[experiment]`) are parsed by tests/cli_experiment.rs.
+        let is_experiment = std::fs::read_to_string(&p).is_ok_and(|t| t.contains("[experiment]"));
+        if p.extension().is_some_and(|x| x == "toml") && !is_experiment {
             // --episodes 0 is rejected after parsing: a cheap way to parse without training.
             let o = chrono(&[
                 "train",

@@ -8,10 +8,14 @@ use clap::{Parser, Subcommand};
 
 mod atomic;
 mod cmd_eval;
+mod cmd_experiment;
+mod cmd_plot;
+mod cmd_report;
 mod cmd_rollout;
 mod cmd_tasks;
 mod cmd_train;
 mod config;
+mod experiment;
 mod progress;
 mod rundir;
 mod usage;
@@ -37,6 +41,12 @@ enum Cmd {
     Train(cmd_train::Args),
     /// Fine-tune a pre-trained checkpoint (or random weights) on a test task.
     Eval(cmd_eval::Args),
+    /// Run the paper's protocol (pre-training, fine-tuning, tables, figures), locally or as a shard.
+    Experiment(cmd_experiment::Args),
+    /// Write the tables and figures of an experiment directory.
+    Report(cmd_report::Args),
+    /// Draw run CSVs as a figure (.svg or .png).
+    Plot(cmd_plot::Args),
 }
 
 fn main() -> ExitCode {
@@ -54,6 +64,9 @@ fn main() -> ExitCode {
         Cmd::Rollout(a) => cmd_rollout::run(a),
         Cmd::Train(a) => cmd_train::run(a),
         Cmd::Eval(a) => cmd_eval::run(a),
+        Cmd::Experiment(a) => cmd_experiment::run(a),
+        Cmd::Report(a) => cmd_report::run(a),
+        Cmd::Plot(a) => cmd_plot::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

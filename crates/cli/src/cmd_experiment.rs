@@ -1,0 +1,189 @@
+//! `chrono experiment --config configs/paper.toml`: the paper's whole protocol. Runs the
+//! independent runs in parallel (one thread each), skips runs that already finished, and writes
+//! the report (`tables.md`, figures) when the plan is complete. `--plan` lists the runs;
+//! `--shard i/n` runs one shard of them (Slurm / Kubernetes indices are read from the environment),
+//! and `chrono report DIR` merges the shards' results.
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::{Arc, Mutex};
+
+use anyhow::{Context, Result};
+
+use crate::experiment::{self, Run};
+use crate::progress;
+use crate::usage::Usage;
+
+/// Arguments of `chrono experiment`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The experiment file (e.g. configs/paper.toml).
+    #[arg(long)]
+    config: PathBuf,
+    /// Seeds per method (overrides experiment.seeds).
+    #[arg(long)]
+    seeds: Option<u64>,
+    /// Runs at once (default: the number of cores).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Experiment directory (default: runs/<experiment.name>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print the plan (one run per line) and exit.
+    #[arg(long)]
+    plan: bool,
+    /// Run only shard i of n (e.g. 0/4); default from SLURM_ARRAY_TASK_ID/COUNT or JOB_COMPLETION_INDEX.
+    #[arg(long)]
+    shard: Option<String>,
+}
+
+/// Run `chrono experiment`.
+pub fn run(a: Args) -> Result<()> {
+    let mut cfg = experiment::load(&a.config)?;
+    if let Some(s) = a.seeds {
+        if s == 0 {
+            return Err(Usage("--seeds 0: must be at least 1".into()).into());
+        }
+        cfg.seeds = s;
+    }
+    let out = a.out.clone().unwrap_or_else(|| Path::new(crate::rundir::RUNS).join(&cfg.name));
+    let plan = experiment::plan(&cfg, &out);
+    let shard = experiment::shard(a.shard.as_deref())?;
+    let mine = experiment::shard_indices(&plan, shard);
+    if a.plan {
+        for &k in &mine {
+            let r = &plan[k];
+            let state = if experiment::is_done(&out, r) { "done" } else { "todo" };
+            println!("{k}\t{state}\t{}\tchrono {}", r.id, r.args.join(" "));
+        }
+        return Ok(());
+    }
+    std::fs::create_dir_all(&out).with_context(|| format!("--out {}: cannot create", out.display()))?;
+    // The experiment file next to its results, so `chrono report` knows the table columns.
+    let text = toml::to_string(&ExperimentOut { experiment: cfg.clone() })?;
+    crate::atomic::write(&out.join("experiment.toml"), text.as_bytes(), "experiment directory")?;
+
+    let todo: Vec<usize> = mine.iter().copied().filter(|&k| !experiment::is_done(&out, &plan[k])).collect();
+    let shard_txt = shard.map(|(i, n)| format!(" (shard {i}/{n})")).unwrap_or_default();
+    eprintln!(
+        "experiment {}{shard_txt}: {} runs, {} already finished, {} to do, in {}",
+        cfg.name,
+        mine.len(),
+        mine.len() - todo.len(),
+        todo.len(),
+        out.display()
+    );
+    let jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).max(1);
+    let failures = run_all(&plan, &todo, &out, jobs)?;
+    if !failures.is_empty() {
+        let list: Vec<String> = failures.iter().map(|(id, log)| format!("{id} (log: {})", log.display())).collect();
+        anyhow::bail!("{} run(s) failed: {}", failures.len(), list.join(", "));
+    }
+    if plan.iter().all(|r| experiment::is_done(&out, r)) {
+        let written = crate::cmd_report::report(&out)?;
+        eprintln!("report: {}", written.join(", "));
+    } else {
+        eprintln!("this shard is done; when all shards are, run: chrono report {}", out.display());
+    }
+    Ok(())
+}
+
+#[derive(serde::Serialize, serde::Deserialize)]
+pub(crate) struct ExperimentOut {
+    pub(crate) experiment: experiment::ExperimentConfig,
+}
+
+/// Run the `todo` plan indices on `jobs` workers, each run a `chrono` subprocess whose output goes
+/// to `OUT/logs/<id>.log`. A run starts when its dependencies are done. Returns the failed runs.
+fn run_all(plan: &[Run], todo: &[usize], out: &Path, jobs: usize) -> Result<Vec<(String, PathBuf)>> {
+    if todo.is_empty() {
+        return Ok(vec![]);
+    }
+    let exe = std::env::current_exe().context("locate the chrono binary")?;
+    let bar = progress::bar(todo.len() as u64, "runs");
+    struct State {
+        queue: VecDeque<usize>,
+        running: usize,
+        failed: Vec<(String, PathBuf)>,
+        blocked: bool,
+    }
+    let state = Arc::new((
+        Mutex::new(State { queue: todo.iter().copied().collect(), running: 0, failed: vec![], blocked: false }),
+        std::sync::Condvar::new(),
+    ));
+    std::thread::scope(|scope| {
+        for _ in 0..jobs.min(todo.len()) {
+            let state = Arc::clone(&state);
+            let (exe, bar) = (&exe, &bar);
+            scope.spawn(move || loop {
+                let (lock, cv) = &*state;
+                let mut st = lock.lock().expect("experiment state");
+                // The first queued run whose dependencies are all finished.
+                let next = loop {
+                    let ready =
+                        st.queue.iter().position(|&k| plan[k].deps.iter().all(|&d| experiment::is_done(out, &plan[d])));
+                    match ready {
+                        Some(pos) => break st.queue.remove(pos),
+                        None if st.queue.is_empty() => break None,
+                        None if st.running == 0 => {
+                            // Waiting on a run that failed (or belongs to another shard).
+                            st.blocked = true;
+                            break None;
+                        }
+                        None => st = cv.wait(st).expect("experiment state"),
+                    }
+                };
+                let Some(k) = next else {
+                    cv.notify_all();
+                    return;
+                };
+                st.running += 1;
+                drop(st);
+                let r = &plan[k];
+                bar.set_message(r.id.clone());
+                let result = run_one(exe, r, out);
+                let mut st = lock.lock().expect("experiment state");
+                st.running -= 1;
+                if let Err(log) = result {
+                    st.failed.push((r.id.clone(), log));
+                }
+                bar.inc(1);
+                cv.notify_all();
+            });
+        }
+    });
+    bar.finish_and_clear();
+    let st = state.0.lock().expect("experiment state");
+    let mut failed = st.failed.clone();
+    if st.blocked {
+        for &k in &st.queue {
+            failed.push((format!("{} (not started: a dependency did not finish)", plan[k].id), out.join("logs")));
+        }
+    }
+    Ok(failed)
+}
+
+/// One run as a subprocess. A leftover directory of an interrupted run is removed first.
+fn run_one(exe: &Path, r: &Run, out: &Path) -> std::result::Result<(), PathBuf> {
+    let dir = out.join(&r.id);
+    let log = out.join("logs").join(format!("{}.log", r.id.replace('/', "__")));
+    if dir.exists() {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    let _ = std::fs::create_dir_all(log.parent().unwrap_or(out));
+    let _ = std::fs::create_dir_all(dir.parent().unwrap_or(out));
+    let Ok(file) = std::fs::File::create(&log) else { return Err(log) };
+    let Ok(err) = file.try_clone() else { return Err(log) };
+    let status = Command::new(exe)
+        .args(&r.args)
+        .env("RAYON_NUM_THREADS", "1")
+        .env("CANDLE_NUM_THREADS", "1")
+        .stdin(Stdio::null())
+        .stdout(file)
+        .stderr(err)
+        .status();
+    match status {
+        Ok(s) if s.success() => Ok(()),
+        _ => Err(log),
+    }
+}

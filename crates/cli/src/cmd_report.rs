@@ -1,0 +1,131 @@
+//! `chrono report DIR`: the tables and figures of an experiment directory, from its run CSVs
+//! (merging what the shards of a distributed experiment wrote into the same folder).
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use chrono_report::{
+    aggregate, read_curves, read_references, render_tables, Curve, MethodRuns, PlotSpec, Series, TableSpec, TaskRuns,
+    XAxis,
+};
+
+use crate::usage::Usage;
+
+/// Arguments of `chrono report`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The experiment directory (holds experiment.toml, pretrain/ and finetune/).
+    dir: PathBuf,
+}
+
+/// Run `chrono report`.
+pub fn run(a: Args) -> Result<()> {
+    let written = report(&a.dir)?;
+    println!("wrote {}", written.join(", "));
+    Ok(())
+}
+
+/// Seeds of `dir/<method>/[task<T>/]s<seed>/<file>` in seed order.
+fn seed_csvs(dir: &Path, file: &str) -> Result<Vec<PathBuf>> {
+    let mut seeds: Vec<(u64, PathBuf)> = Vec::new();
+    let Ok(entries) = std::fs::read_dir(dir) else { return Ok(vec![]) };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        if let Some(s) = name.strip_prefix('s').and_then(|s| s.parse().ok()) {
+            let p = e.path().join(file);
+            if p.is_file() && e.path().join(crate::cmd_train::CHECKPOINT).is_file() {
+                seeds.push((s, p));
+            }
+        }
+    }
+    seeds.sort();
+    Ok(seeds.into_iter().map(|(_, p)| p).collect())
+}
+
+const METHODS: [(&str, &str); 3] = [("meta", "META"), ("dr", "DR"), ("random", "RANDOM")];
+
+/// Write `tables.md`, `fig5-pretraining.{svg,png}` and `fig6-task<T>.{svg,png}` into `dir`.
+pub fn report(dir: &Path) -> Result<Vec<String>> {
+    let exp_path = dir.join("experiment.toml");
+    let text = std::fs::read_to_string(&exp_path)
+        .map_err(|_| Usage(format!("{}: no experiment.toml: not an experiment directory", dir.display())))?;
+    let exp: crate::cmd_experiment::ExperimentOut =
+        toml::from_str(&text).with_context(|| format!("{}", exp_path.display()))?;
+    let cfg = exp.experiment;
+    let mut written = Vec::new();
+    let mut put = |name: &str| written.push(dir.join(name).display().to_string());
+
+    // Figure 5: pre-training curves.
+    let mut series = Vec::new();
+    for (m, label) in &METHODS[..2] {
+        let paths = seed_csvs(&dir.join("pretrain").join(m), "train.csv")?;
+        if paths.is_empty() {
+            continue;
+        }
+        let band = aggregate(&read_curves(&paths)?)?;
+        series.push(Series::from_band(format!("{label} ({} seeds)", paths.len()), &band, XAxis::First));
+    }
+    if !series.is_empty() {
+        for ext in ["svg", "png"] {
+            let f = format!("fig5-pretraining.{ext}");
+            chrono_report::plot_curves(
+                &series,
+                &PlotSpec::pre_training(format!("{}: pre-training (training tasks)", cfg.name)),
+                dir.join(&f),
+            )?;
+            put(&f);
+        }
+    }
+
+    // Figure 6 and Tables 1-2: fine-tuning per test task.
+    let mut tasks = Vec::new();
+    for &t in &cfg.test_tasks {
+        let mut methods = Vec::new();
+        let mut references = Vec::new();
+        for (m, label) in METHODS {
+            let file = format!("eval-task{t}.csv");
+            let paths = seed_csvs(&dir.join("finetune").join(m).join(format!("task{t}")), &file)?;
+            if paths.is_empty() {
+                continue;
+            }
+            if references.is_empty() {
+                let r = paths[0].with_file_name("references.csv");
+                if r.is_file() {
+                    references = read_references(&r)?;
+                }
+            }
+            let seeds: Vec<Curve> = read_curves(&paths)?;
+            methods.push(MethodRuns { method: label.to_string(), seeds });
+        }
+        if methods.is_empty() {
+            continue;
+        }
+        let series = methods
+            .iter()
+            .map(|m| {
+                Ok(Series::from_band(
+                    format!("{} ({} seeds)", m.method, m.seeds.len()),
+                    &aggregate(&m.seeds)?,
+                    XAxis::EnvSteps,
+                ))
+            })
+            .collect::<chrono_report::Result<Vec<_>>>()?;
+        for ext in ["svg", "png"] {
+            let f = format!("fig6-task{t}.{ext}");
+            chrono_report::plot_curves(
+                &series,
+                &PlotSpec::fine_tuning(format!("{}: fine-tuning on task {t}", cfg.name)),
+                dir.join(&f),
+            )?;
+            put(&f);
+        }
+        tasks.push(TaskRuns { task: t, methods, references });
+    }
+    if tasks.is_empty() {
+        return Err(Usage(format!("{}: no finished fine-tuning runs to report", dir.display())).into());
+    }
+    let spec = TableSpec { steps: cfg.table_steps.clone(), ..Default::default() };
+    let md = render_tables(&tasks, &spec)?;
+    crate::atomic::write(&dir.join("tables.md"), md.as_bytes(), "experiment directory")?;
+    put("tables.md");
+    Ok(written)
+}

@@ -1,0 +1,153 @@
+//! `chrono experiment` / `chrono report` through the real binary on a tiny protocol: it runs end to
+//! end and writes tables and figures; a finished experiment does no work when run again; shards
+//! cover the plan once and their merged report equals the single-machine one.
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn chrono(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_chrono")).args(args).output().expect("run chrono")
+}
+
+fn setup(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("chrono-exp-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    for f in ["meta.toml", "dr.toml"] {
+        std::fs::copy(root.join(f), d.join(f)).unwrap();
+    }
+    std::fs::write(
+        d.join("tiny.toml"),
+        r#"[experiment]
+name = "tiny"
+seeds = 2
+test-tasks = [4, 5]
+set = ["pretrain.epochs=4", "pretrain.eval-every=2", "schedule.warmup=32", "maddpg.batch_size=16", "maddpg.hidden=8", "eval.episodes=3"]
+finetune-set = ["finetune.episodes=4", "finetune.eval-every=2"]
+table-steps = [0, 50, 100]
+"#,
+    )
+    .unwrap();
+    d
+}
+
+fn ok(o: Output) -> String {
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn tiny_experiment_end_to_end_resume_and_shards() {
+    let d = setup("e2e");
+    let cfg = d.join("tiny.toml");
+    let a = d.join("single");
+    let err = ok(chrono(&["experiment", "--config", s(&cfg), "--out", s(&a), "--jobs", "2"]));
+    assert!(err.contains("16 runs, 0 already finished, 16 to do"), "{err}");
+    let tables = std::fs::read_to_string(a.join("tables.md")).unwrap();
+    assert!(tables.contains("Table 1") && tables.contains("Table 2"), "{tables}");
+    for m in ["| META |", "| DR |", "| RANDOM |", "Welch", "Interquartile mean", "scripted"] {
+        assert!(tables.contains(m), "{m} missing:\n{tables}");
+    }
+    for f in ["fig5-pretraining.svg", "fig5-pretraining.png", "fig6-task4.svg", "fig6-task5.png"] {
+        assert!(std::fs::metadata(a.join(f)).unwrap().len() > 1000, "{f}");
+    }
+    let svg = std::fs::read_to_string(a.join("fig6-task4.svg")).unwrap();
+    assert!(svg.contains("META") && svg.contains("RANDOM"), "legend");
+
+    // Running a finished experiment again does no work and leaves the runs as they were.
+    let ck = a.join("pretrain/meta/s1/checkpoint.safetensors");
+    let before = std::fs::metadata(&ck).unwrap().modified().unwrap();
+    let err = ok(chrono(&["experiment", "--config", s(&cfg), "--out", s(&a)]));
+    assert!(err.contains("16 already finished, 0 to do"), "{err}");
+    assert_eq!(std::fs::metadata(&ck).unwrap().modified().unwrap(), before);
+
+    // An interrupted run (directory without its checkpoint) is redone, and only it.
+    let cut = a.join("finetune/dr/task5/s2");
+    std::fs::remove_file(cut.join("checkpoint.safetensors")).unwrap();
+    let err = ok(chrono(&["experiment", "--config", s(&cfg), "--out", s(&a)]));
+    assert!(err.contains("15 already finished, 1 to do"), "{err}");
+    assert_eq!(std::fs::read_to_string(a.join("tables.md")).unwrap(), tables, "same seed, same run, same table");
+
+    // The plan, and two shards that together cover it exactly once.
+    let plan =
+        String::from_utf8(chrono(&["experiment", "--config", s(&cfg), "--plan", "--out", s(&a)]).stdout).unwrap();
+    assert_eq!(plan.lines().count(), 16);
+    let ids = |o: Output| -> Vec<String> {
+        String::from_utf8(o.stdout).unwrap().lines().map(|l| l.split('\t').nth(2).unwrap().to_string()).collect()
+    };
+    let b = d.join("sharded");
+    let mut s0 = ids(chrono(&["experiment", "--config", s(&cfg), "--plan", "--shard", "0/2", "--out", s(&b)]));
+    let s1 = ids(chrono(&["experiment", "--config", s(&cfg), "--plan", "--shard", "1/2", "--out", s(&b)]));
+    assert!(s0.iter().all(|i| !s1.contains(i)), "disjoint");
+    s0.extend(s1);
+    s0.sort();
+    let mut all = ids(chrono(&["experiment", "--config", s(&cfg), "--plan", "--out", s(&b)]));
+    all.sort();
+    assert_eq!(s0, all, "the shards cover the plan");
+    // Slurm's variables select the shard too.
+    let o = Command::new(env!("CARGO_BIN_EXE_chrono"))
+        .args(["experiment", "--config", s(&cfg), "--out", s(&b)])
+        .env("SLURM_ARRAY_TASK_ID", "0")
+        .env("SLURM_ARRAY_TASK_COUNT", "2")
+        .output()
+        .unwrap();
+    let err = ok(o);
+    assert!(err.contains("(shard 0/2): 8 runs"), "{err}");
+    assert!(err.contains("chrono report"), "tells how to merge: {err}");
+    ok(chrono(&["experiment", "--config", s(&cfg), "--out", s(&b), "--shard", "1/2"]));
+    ok(chrono(&["report", s(&b)]));
+    assert_eq!(std::fs::read_to_string(b.join("tables.md")).unwrap(), tables, "merged report == single-machine report");
+    assert_eq!(std::fs::read(b.join("fig6-task4.svg")).unwrap(), std::fs::read(a.join("fig6-task4.svg")).unwrap());
+
+    // chrono plot draws any CSVs the same way.
+    let out = d.join("p.svg");
+    let csvs = format!(
+        "META={},{}",
+        s(&a.join("finetune/meta/task4/s1/eval-task4.csv")),
+        s(&a.join("finetune/meta/task4/s2/eval-task4.csv"))
+    );
+    ok(chrono(&["plot", &csvs, s(&a.join("finetune/dr/task4/s1/eval-task4.csv")), "--out", s(&out)]));
+    assert!(std::fs::read_to_string(&out).unwrap().contains("META"));
+    let o = chrono(&["plot", s(&a.join("finetune/dr/task4/s1/eval-task4.csv")), "--out", "x.pdf"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn bad_experiment_input() {
+    let d = setup("bad");
+    std::fs::write(d.join("bad.toml"), "[experiment]\nseedz = 3\n").unwrap();
+    let o = chrono(&["experiment", "--config", s(&d.join("bad.toml"))]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("unknown field `seedz`"));
+    std::fs::write(d.join("bad2.toml"), "[experiment]\nmeta = \"nope.toml\"\n").unwrap();
+    let o = chrono(&["experiment", "--config", s(&d.join("bad2.toml"))]);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("experiment.meta"), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = chrono(&["experiment", "--config", s(&d.join("tiny.toml")), "--shard", "2/2", "--plan"]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = chrono(&["report", s(&d)]);
+    assert_eq!(o.status.code(), Some(2), "not an experiment directory");
+}
+
+#[test]
+fn shipped_experiment_plans() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    let plan = chrono(&["experiment", "--config", s(&root.join("paper.toml")), "--plan", "--out", "/nonexistent/p"]);
+    let text = String::from_utf8(plan.stdout).unwrap();
+    assert_eq!(text.lines().count(), 40, "10 pre-trainings + 30 fine-tunings:\n{text}");
+    for b in ["0.0", "1.5", "2.0", "3.0"] {
+        let o = chrono(&[
+            "experiment",
+            "--config",
+            s(&root.join(format!("paper-beta{b}.toml"))),
+            "--plan",
+            "--out",
+            "/nonexistent/p",
+        ]);
+        assert!(o.status.success(), "{b}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(String::from_utf8_lossy(&o.stdout).contains(&format!("env.beta={b}")));
+    }
+}
