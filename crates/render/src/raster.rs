@@ -379,7 +379,10 @@ mod tests {
     use crate::style::COLLISION;
     use crate::testutil::{scripted, state, still};
 
-    fn decode(bytes: &[u8]) -> (u16, u16, Vec<(u16, u16, u16, u16, u16)>) {
+    /// left, top, width, height, delay of a GIF frame.
+    type FrameBox = (u16, u16, u16, u16, u16);
+
+    fn decode(bytes: &[u8]) -> (u16, u16, Vec<FrameBox>) {
         let mut opts = gif::DecodeOptions::new();
         opts.set_color_output(gif::ColorOutput::Indexed);
         let mut d = opts.read_info(bytes).unwrap();

@@ -1,0 +1,88 @@
+//! `chrono render`: draw one episode as an animated SVG or a GIF.
+//!
+//! The episode is the first one `chrono rollout` plays with the same `--task`, `--policy`,
+//! `--seed`, `--beta` and `--agents`: the same env, policy and RNG streams, through the same
+//! rollout loop, recorded by an observer.
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use chrono_render::{Episode, Style};
+
+use crate::atomic;
+use crate::cmd_rollout::{build_env, named_policy, rollout_rngs};
+use crate::usage::Usage;
+
+/// Arguments of `chrono render`.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Task index in the catalogue (`chrono tasks` lists them).
+    #[arg(long)]
+    task: usize,
+    /// random, zero, scripted, or the path of a trained checkpoint.
+    #[arg(long, default_value = "random")]
+    policy: String,
+    /// Seed of the episode reset and of the policy's random draws (as `chrono rollout --seed`).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Coefficient of the order penalty (>= 0).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    beta: f64,
+    /// Number of agents (2..=8).
+    #[arg(long, default_value_t = 3)]
+    agents: usize,
+    /// Width of the picture in pixels (160..=2000).
+    #[arg(long, default_value_t = 480)]
+    size: u32,
+    /// The picture to write: `.svg` (animated, SMIL; a still shows the last step) or `.gif`.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// What `--out` asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Format {
+    Svg,
+    Gif,
+}
+
+fn format_of(out: &std::path::Path) -> Result<Format> {
+    match out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        Some("svg") => Ok(Format::Svg),
+        Some("gif") => Ok(Format::Gif),
+        _ => Err(Usage(format!("--out {}: must end in .svg or .gif", out.display())).into()),
+    }
+}
+
+/// Run `chrono render`.
+pub fn run(a: Args) -> Result<()> {
+    let format = format_of(&a.out)?;
+    let style = Style { size: a.size, ..Style::default() };
+    if let Err(e) = style.validate() {
+        let allowed = e.to_string().split_once(": ").map_or(String::new(), |(_, rest)| rest.to_string());
+        return Err(Usage(format!("--size {}: {allowed}", a.size)).into());
+    }
+    let mut env = build_env(a.agents, a.beta, a.task)?;
+    let mut policy = named_policy(&a.policy, *env.task(), a.beta)?;
+    let (mut env_rng, mut policy_rng) = rollout_rngs(a.seed);
+    let mut ep = Episode::record(&mut env, &mut policy, &mut env_rng, &mut policy_rng)
+        .with_context(|| format!("task {} with the {} policy, seed {}", a.task, a.policy, a.seed))?;
+    let order: Vec<String> = ep.task.order().iter().map(|i| i.to_string()).collect();
+    ep.title = format!("task {} (order {}) · {} · seed {}", a.task, order.join("\u{2192}"), a.policy, a.seed);
+    let bytes = match format {
+        Format::Svg => chrono_render::render_svg(&ep, &style).into_bytes(),
+        Format::Gif => chrono_render::encode_gif(&ep, &style).context("--out: GIF")?,
+    };
+    atomic::write(&a.out, &bytes, "--out")?;
+    let last = ep.frames.last().expect("a recorded episode has frames");
+    println!(
+        "{} steps of task {} ({} policy, beta {}, seed {}): team return {:.4}; drawn in {}",
+        last.step,
+        a.task,
+        a.policy,
+        a.beta,
+        a.seed,
+        last.team_return,
+        a.out.display()
+    );
+    Ok(())
+}
