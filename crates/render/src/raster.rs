@@ -1,4 +1,4 @@
-//! The GIF: the scene of [`crate::scene`] rasterised by a small anti-aliased painter (coverage
+//! The GIF: the scene (the same shapes as the SVG) rasterised by a small anti-aliased painter (coverage
 //! from the distance to each shape's edge, text through `ab_glyph` with the shipped DejaVu Sans)
 //! and encoded with the `gif` crate, one frame per step, looping.
 use std::io::Write;
