@@ -10,6 +10,7 @@ mod atomic;
 mod cmd_eval;
 mod cmd_experiment;
 mod cmd_plot;
+mod cmd_render;
 mod cmd_report;
 mod cmd_rollout;
 mod cmd_tasks;
@@ -47,6 +48,8 @@ enum Cmd {
     Report(cmd_report::Args),
     /// Draw run CSVs as a figure (.svg or .png).
     Plot(cmd_plot::Args),
+    /// Draw one episode as an animated SVG or a GIF (numbered landmarks, trails, collisions, order).
+    Render(cmd_render::Args),
 }
 
 fn main() -> ExitCode {
@@ -67,6 +70,7 @@ fn main() -> ExitCode {
         Cmd::Experiment(a) => cmd_experiment::run(a),
         Cmd::Report(a) => cmd_report::run(a),
         Cmd::Plot(a) => cmd_plot::run(a),
+        Cmd::Render(a) => cmd_render::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
