@@ -129,12 +129,50 @@ pub fn parse(name: &str, text: &str, sets: &[String]) -> Result<Resolved> {
         let line = e.span().map(|s| format!(":{}", line_of(text, s.start))).unwrap_or_default();
         Usage(format!("{name}{line}: {}", e.message().trim()))
     })?;
+    // The file alone first, so an error in it names its line.
+    if let Err(e) = toml::from_str::<Config>(text) {
+        let line = e.span().map(|s| format!(":{}", line_of(text, s.start))).unwrap_or_default();
+        return Err(Usage(format!("{name}{line}: {}", explain(e.message()))).into());
+    }
     for s in sets {
         apply_set(&mut table, s)?;
     }
     let cfg: Config = Config::deserialize(toml::Value::Table(table))
-        .map_err(|e| Usage(format!("{name}: {}", e.message().trim().replace('\n', " "))))?;
+        .map_err(|e| Usage(format!("{name} with --set: {}", explain(e.message()))))?;
     resolve(name, cfg)
+}
+
+/// One line, with a "did you mean" for a misspelled key.
+fn explain(message: &str) -> String {
+    let msg = message.trim().replace('\n', " ");
+    // serde: "unknown field `betta`, expected one of `agents`, `beta`, ..."
+    let Some(rest) = msg.strip_prefix("unknown field `") else { return msg };
+    let Some((bad, expected)) = rest.split_once('`') else { return msg };
+    let best = expected
+        .split('`')
+        .skip(1)
+        .step_by(2)
+        .map(|cand| (edit_distance(bad, cand), cand))
+        .min()
+        .filter(|(d, cand)| *d <= (cand.len() / 3).max(2));
+    match best {
+        Some((_, cand)) => format!("{msg} (did you mean `{cand}`?)"),
+        None => msg,
+    }
+}
+
+/// Levenshtein distance (keys are short).
+fn edit_distance(a: &str, b: &str) -> usize {
+    let (a, b): (Vec<char>, Vec<char>) = (a.chars().collect(), b.chars().collect());
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.iter().enumerate() {
+        let mut cur = vec![i + 1; b.len() + 1];
+        for (j, cb) in b.iter().enumerate() {
+            cur[j + 1] = (prev[j] + usize::from(ca != cb)).min(prev[j + 1] + 1).min(cur[j] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
 }
 
 /// `--set a.b=value`: the value is TOML (`3`, `1.5`, `true`, `[0, 1]`, `"x"`), or else a string.
@@ -142,6 +180,14 @@ fn apply_set(table: &mut toml::Table, set: &str) -> Result<()> {
     let (key, raw) =
         set.split_once('=').ok_or_else(|| Usage(format!("--set {set}: must be KEY=VALUE, e.g. env.beta=1.5")))?;
     let key = key.trim();
+    if raw.trim().parse::<u64>().is_ok_and(|v| v > i64::MAX as u64) {
+        return Err(Usage(format!(
+            "{key} = {}: must be at most {} (TOML integers are signed 64-bit)",
+            raw.trim(),
+            i64::MAX
+        ))
+        .into());
+    }
     let value = match format!("v = {raw}").parse::<toml::Table>() {
         Ok(mut t) => t.remove("v").expect("parsed"),
         Err(_) => toml::Value::String(raw.trim().to_string()),
@@ -190,7 +236,11 @@ fn resolve(name: &str, cfg: Config) -> Result<Resolved> {
     cfg.schedule.validate().map_err(|er| bad(&er, ""))?;
     cfg.train.validate().map_err(|er| bad(&er, ""))?;
     cfg.eval.validate().map_err(|er| bad(&er, ""))?;
-    cfg.pretrain.validate(split.train.len()).map_err(|er| bad(&er, ""))?;
+    // `[pretrain]` only matters to pre-training runs (a 2-agent single-task run has one training
+    // task, fewer than the default 3 per epoch).
+    if cfg.run.kind != Kind::Maddpg {
+        cfg.pretrain.validate(split.train.len()).map_err(|er| bad(&er, ""))?;
+    }
     cfg.finetune.validate().map_err(|er| bad(&er, ""))?;
     Ok(Resolved { env: EnvConfig { scenario: sp, ..Default::default() }, split, task, cfg })
 }
@@ -206,7 +256,12 @@ mod tests {
     #[test]
     fn errors_name_the_file_the_key_and_the_range() {
         assert_eq!(err("[env]\nbeta = -1.0\n"), "x.toml: env.beta = -1: must be a finite number >= 0");
-        assert!(err("[env]\nbetta = 1.0\n").contains("unknown field `betta`"), "{}", err("[env]\nbetta = 1.0\n"));
+        assert_eq!(
+            err("[run]\nseed = 1\n[env]\nbetta = 1.0\n"),
+            "x.toml:4: unknown field `betta`, expected one of `agents`, `beta`, `min-landmark-separation`, `episode-len` (did you mean `beta`?)"
+        );
+        assert!(err("[pretrain]\ntask-per-epoch = 2\n").contains("(did you mean `tasks-per-epoch`?)"));
+        assert!(!err("[env]\nzzzzzz = 1\n").contains("did you mean"));
         assert!(err("[tasks]\ntask = 6\n").starts_with("x.toml: tasks.task = 6: must be between 0 and 5"));
         assert!(err("[tasks]\ntrain = [0, 4]\n").contains("tasks.split.test = 4: is also a training task"));
         assert!(err("[maddpg]\ngamma = 1.5\n").contains("maddpg.gamma = 1.5"), "{}", err("[maddpg]\ngamma = 1.5\n"));
@@ -221,6 +276,8 @@ mod tests {
         assert!(parse("x.toml", "", &["env.beta=-3".into()]).is_err());
         assert!(parse("x.toml", "", &["env.nope=1".into()]).unwrap_err().to_string().contains("nope"));
         assert!(parse("x.toml", "", &["novalue".into()]).is_err());
+        let e = parse("x.toml", "", &["run.seed=18446744073709551615".into()]).unwrap_err().to_string();
+        assert!(e.contains("run.seed = 18446744073709551615: must be at most 9223372036854775807"), "{e}");
     }
 
     #[test]
@@ -229,5 +286,52 @@ mod tests {
         let text = toml::to_string(&r.cfg).unwrap();
         let again = parse("y.toml", &text, &[]).unwrap();
         assert_eq!(again.cfg, r.cfg);
+    }
+
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+        /// No input makes the parser panic: it returns a config or an error.
+        #[test]
+        fn arbitrary_text_never_panics(text in "\\PC{0,200}") {
+            let _ = parse("fuzz.toml", &text, &[]);
+        }
+
+        /// Config-shaped text with arbitrary values: an error or a config, never a panic.
+        #[test]
+        fn config_shaped_text_never_panics(
+            key in prop::sample::select(vec!["env.beta", "env.agents", "tasks.task", "maddpg.gamma", "schedule.warmup", "pretrain.tasks-per-epoch", "eval.episodes", "tasks.train"]),
+            value in prop::sample::select(vec!["-1", "0", "1e308", "nan", "inf", "\"x\"", "[1, 2, 99]", "[]", "18446744073709551615", "3.5", "true"]),
+        ) {
+            let (table, k) = key.split_once('.').unwrap();
+            let _ = parse("fuzz.toml", &format!("[{table}]\n{k} = {value}\n"), &[]);
+            let _ = parse("fuzz.toml", "", &[format!("{key}={value}")]);
+        }
+
+        /// A valid config survives a round trip through its resolved TOML.
+        #[test]
+        fn valid_configs_round_trip(
+            agents in 2usize..=5,
+            beta in 0.0f64..4.0,
+            seed in 0..=i64::MAX as u64,
+            warmup in 1usize..5000,
+            gamma in 0.0f64..0.999,
+            episodes in 1u64..10_000,
+        ) {
+            let sets = vec![
+                format!("env.agents={agents}"),
+                format!("env.beta={beta:?}"),
+                format!("run.seed={seed}"),
+                format!("schedule.warmup={warmup}"),
+                format!("maddpg.gamma={gamma:?}"),
+                format!("train.episodes={episodes}"),
+                "tasks.task=0".to_string(),
+            ];
+            let r = parse("x.toml", "", &sets).unwrap();
+            let text = toml::to_string(&r.cfg).unwrap();
+            let again = parse("y.toml", &text, &[]).unwrap();
+            prop_assert_eq!(again.cfg, r.cfg);
+        }
     }
 }
