@@ -261,6 +261,77 @@ impl ReplayBuffer {
         Ok(())
     }
 
+    /// Number of agents `N`.
+    pub fn n_agents(&self) -> usize {
+        self.n_agents
+    }
+    /// Floats per agent observation `D`.
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+    /// Ring slot the next push writes (`len` until the buffer is full, then the oldest slot).
+    pub fn next_slot(&self) -> usize {
+        self.next
+    }
+    /// Stored observations, slot-major `[len, N*D]` (for saving the buffer exactly).
+    pub fn raw_obs(&self) -> &[f32] {
+        &self.obs
+    }
+    /// Stored actions `[len, N*2]`.
+    pub fn raw_actions(&self) -> &[f32] {
+        &self.act
+    }
+    /// Stored rewards `[len, N]`.
+    pub fn raw_rewards(&self) -> &[f32] {
+        &self.rew
+    }
+    /// Stored next observations `[len, N*D]`.
+    pub fn raw_next_obs(&self) -> &[f32] {
+        &self.next_obs
+    }
+
+    /// Rebuild a buffer from the parts its raw accessors return (exact restore: the same
+    /// contents, ring position and therefore the same future samples and overwrites). The
+    /// lengths are checked against `len`, and `next_slot` against the ring.
+    #[allow(clippy::too_many_arguments)]
+    pub fn from_parts(
+        n_agents: usize,
+        obs_dim: usize,
+        capacity: usize,
+        next_slot: usize,
+        obs: Vec<f32>,
+        actions: Vec<f32>,
+        rewards: Vec<f32>,
+        next_obs: Vec<f32>,
+    ) -> Result<Self> {
+        let mut rb = Self::new(n_agents, obs_dim, capacity)?;
+        let (n, d) = (n_agents, obs_dim);
+        let len = rewards.len() / n;
+        if len > capacity || rewards.len() % n != 0 {
+            return Err(Error::Mismatch {
+                what: "replay buffer rewards (transitions stored)",
+                expected: format!("a multiple of {n} floats, at most {} transitions", capacity),
+                got: format!("{} floats", rewards.len()),
+            });
+        }
+        check_len("replay parts: obs", &obs, len * n * d)?;
+        check_len("replay parts: actions", &actions, len * n * ACT_DIM)?;
+        check_len("replay parts: next_obs", &next_obs, len * n * d)?;
+        // Before the ring is full the next slot is `len`; once full, any slot.
+        let ok = if len < capacity { next_slot == len } else { next_slot < capacity };
+        if !ok {
+            return Err(Error::Mismatch {
+                what: "replay buffer next slot",
+                expected: if len < capacity { len.to_string() } else { format!("below {capacity}") },
+                got: next_slot.to_string(),
+            });
+        }
+        rb.len = len;
+        rb.next = next_slot % capacity;
+        (rb.obs, rb.act, rb.rew, rb.next_obs) = (obs, actions, rewards, next_obs);
+        Ok(rb)
+    }
+
     /// Sample a fresh `Batch` of `batch_size` transitions (allocates; prefer `sample_into`).
     pub fn sample(&self, batch_size: usize, rng: &mut ChaCha8Rng) -> Result<Batch> {
         let mut b = Batch::new(self.n_agents, self.obs_dim, batch_size);
@@ -363,6 +434,63 @@ mod tests {
         let mut wrong = Batch::new(3, 3, 4);
         rb.push(&[0.0; 6], &[0.0; 4], &[0.0; 2], &[0.0; 6]).unwrap();
         assert!(rb.sample_into(&mut wrong, &mut rng).is_err());
+    }
+
+    #[test]
+    fn from_parts_restores_contents_ring_position_and_samples() {
+        let (n, d) = (2, 3);
+        let mut rb = ReplayBuffer::new(n, d, 5).unwrap();
+        for t in 0..7 {
+            let (o, a, r, no) = tr(t, n, d);
+            rb.push(&o, &a, &r, &no).unwrap();
+        }
+        let copy = |rb: &ReplayBuffer| {
+            ReplayBuffer::from_parts(
+                rb.n_agents(),
+                rb.obs_dim(),
+                rb.capacity(),
+                rb.next_slot(),
+                rb.raw_obs().to_vec(),
+                rb.raw_actions().to_vec(),
+                rb.raw_rewards().to_vec(),
+                rb.raw_next_obs().to_vec(),
+            )
+        };
+        let mut back = copy(&rb).unwrap();
+        assert_eq!((back.len(), back.next_slot()), (5, 2));
+        // The same future: pushes overwrite the same slots, samples draw the same rows.
+        for t in 7..9 {
+            let (o, a, r, no) = tr(t, n, d);
+            rb.push(&o, &a, &r, &no).unwrap();
+            back.push(&o, &a, &r, &no).unwrap();
+        }
+        assert_eq!(rb.raw_obs(), back.raw_obs());
+        let (mut r1, mut r2) = (ChaCha8Rng::seed_from_u64(4), ChaCha8Rng::seed_from_u64(4));
+        assert_eq!(rb.sample(16, &mut r1).unwrap(), back.sample(16, &mut r2).unwrap());
+        // A partly filled buffer round-trips too.
+        let mut part = ReplayBuffer::new(n, d, 10).unwrap();
+        let (o, a, r, no) = tr(0, n, d);
+        part.push(&o, &a, &r, &no).unwrap();
+        let p2 = copy(&part).unwrap();
+        assert_eq!((p2.len(), p2.next_slot(), p2.raw_next_obs()), (1, 1, part.raw_next_obs()));
+        // Inconsistent parts are errors, not panics.
+        let bad = |next: usize, cut: usize| {
+            ReplayBuffer::from_parts(
+                n,
+                d,
+                5,
+                next,
+                vec![0.0; 5 * n * d - cut],
+                vec![0.0; 10 * 2],
+                vec![0.0; 10],
+                vec![0.0; 30],
+            )
+        };
+        assert!(bad(2, 0).is_ok());
+        assert!(bad(5, 0).is_err(), "next slot outside the ring");
+        assert!(bad(2, 1).is_err(), "short obs");
+        assert!(ReplayBuffer::from_parts(n, d, 5, 3, vec![], vec![], vec![0.0; 3], vec![]).is_err());
+        assert!(ReplayBuffer::from_parts(n, d, 5, 1, vec![], vec![], vec![], vec![]).is_err(), "empty: next 0");
     }
 
     #[test]
