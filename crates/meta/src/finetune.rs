@@ -9,7 +9,8 @@ use serde::{Deserialize, Serialize};
 use crate::error::{check, Result};
 use crate::evaluate::EvalConfig;
 use crate::learner::{Learner, Schedule};
-use crate::train::{train, EvalRow, Reporter, TrainConfig};
+use crate::state::TrainState;
+use crate::train::{train_from, EvalRow, Reporter, TrainConfig};
 
 /// The fine-tuning protocol. A TOML `[finetune]` table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -25,11 +26,20 @@ pub struct FinetuneConfig {
     /// Copy the online weights into the target networks first (true) or keep the checkpoint's
     /// targets (false). Default false.
     pub sync_targets: bool,
+    /// Episodes between saved training states (`chrono eval --resume`); 0 = only at the end
+    /// (and when stopped). Default 50.
+    pub checkpoint_every: u64,
 }
 
 impl Default for FinetuneConfig {
     fn default() -> Self {
-        FinetuneConfig { episodes: 400, eval_every: 5, reset_optimizer: true, sync_targets: false }
+        FinetuneConfig {
+            episodes: 400,
+            eval_every: 5,
+            reset_optimizer: true,
+            sync_targets: false,
+            checkpoint_every: 50,
+        }
     }
 }
 
@@ -41,10 +51,29 @@ impl FinetuneConfig {
     }
 }
 
+/// The learner fine-tuning starts from: `maddpg` with the optimizer and targets prepared as
+/// `cfg` says, and an empty replay buffer. [`finetune_from`] trains it from
+/// `TrainState::train(learner, seed)`.
+pub fn finetune_learner(mut maddpg: Maddpg, schedule: &Schedule, cfg: &FinetuneConfig) -> Result<Learner> {
+    cfg.validate()?;
+    if cfg.reset_optimizer {
+        maddpg.reset_optimizer();
+    }
+    if cfg.sync_targets {
+        maddpg.sync_targets();
+    }
+    Learner::new(maddpg, schedule.clone())
+}
+
+/// The single-task training config of fine-tuning.
+pub fn finetune_train_config(cfg: &FinetuneConfig) -> TrainConfig {
+    TrainConfig { episodes: cfg.episodes, eval_every: cfg.eval_every, checkpoint_every: cfg.checkpoint_every }
+}
+
 /// Fine-tune `maddpg` on `task` and report a row at episode 0 and every `eval_every` episodes.
 #[allow(clippy::too_many_arguments)]
 pub fn finetune(
-    mut maddpg: Maddpg,
+    maddpg: Maddpg,
     schedule: &Schedule,
     env: &mut Env,
     task: Task,
@@ -53,15 +82,21 @@ pub fn finetune(
     seed: u64,
     reporter: &mut dyn Reporter,
 ) -> Result<(Learner, EvalRow)> {
-    cfg.validate()?;
-    if cfg.reset_optimizer {
-        maddpg.reset_optimizer();
-    }
-    if cfg.sync_targets {
-        maddpg.sync_targets();
-    }
-    let mut learner = Learner::new(maddpg, schedule.clone())?;
-    let tc = TrainConfig { episodes: cfg.episodes, eval_every: cfg.eval_every };
-    let last = train(&mut learner, env, &[task], &[task], &tc, eval, seed, reporter)?;
+    let mut state = TrainState::train(finetune_learner(maddpg, schedule, cfg)?, seed);
+    let last = finetune_from(&mut state, env, task, cfg, eval, reporter)?;
+    let learner = state.slots.pop().map(|s| s.learner).expect("one learner");
     Ok((learner, last))
+}
+
+/// Continue fine-tuning from `state` (see [`crate::train_from`]).
+pub fn finetune_from(
+    state: &mut TrainState,
+    env: &mut Env,
+    task: Task,
+    cfg: &FinetuneConfig,
+    eval: &EvalConfig,
+    reporter: &mut dyn Reporter,
+) -> Result<EvalRow> {
+    cfg.validate()?;
+    train_from(state, env, &[task], &[task], &finetune_train_config(cfg), eval, reporter)
 }

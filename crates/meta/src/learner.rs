@@ -98,7 +98,15 @@ impl Collect<'_> {
         if self.replay.len() >= s.warmup && *self.env_steps % s.update_every as u64 == 0 && s.updates > 0 {
             for _ in 0..s.updates {
                 self.replay.sample_into(self.batch, self.replay_rng)?;
-                let stats = self.maddpg.update(self.batch)?;
+                let stats = match self.maddpg.update(self.batch) {
+                    Ok(s) => s,
+                    // The learner's own check (a loss or gradient): say where in training.
+                    Err(chrono_maddpg::Error::NonFinite { what, agent, update }) => {
+                        let what = format!("{what} of agent {agent} (update {update})");
+                        return Err(Error::NonFinite { what, place: self.place(t.step) });
+                    }
+                    Err(e) => return Err(e.into()),
+                };
                 for (i, (c, a)) in stats.critic_loss.iter().zip(&stats.actor_loss).enumerate() {
                     if !c.is_finite() || !a.is_finite() {
                         let which = if c.is_finite() { "actor" } else { "critic" };
@@ -141,6 +149,32 @@ impl Learner {
         let mut policy = maddpg.actor_snapshot();
         policy.set_noise_std(cfg.noise.std_at(0));
         Ok(Learner { maddpg, replay, policy, schedule, env_steps: 0, episodes: 0, batch })
+    }
+
+    /// A learner rebuilt from saved parts (exact resume): its networks, its replay buffer and
+    /// its counters. The acting policy is `maddpg`'s actors with the noise of `env_steps`,
+    /// which is what it is between two episodes.
+    pub fn from_parts(
+        maddpg: Maddpg,
+        replay: ReplayBuffer,
+        schedule: Schedule,
+        env_steps: u64,
+        episodes: u64,
+    ) -> Result<Self> {
+        schedule.validate()?;
+        let (n, d) = (maddpg.n_agents(), maddpg.obs_dim());
+        let cfg = maddpg.config();
+        if (replay.n_agents(), replay.obs_dim(), replay.capacity()) != (n, d, cfg.replay_capacity) {
+            return Err(Error::Maddpg(chrono_maddpg::Error::Mismatch {
+                what: "replay buffer (n_agents, obs_dim, capacity) vs the learner",
+                expected: format!("({n}, {d}, {})", cfg.replay_capacity),
+                got: format!("({}, {}, {})", replay.n_agents(), replay.obs_dim(), replay.capacity()),
+            }));
+        }
+        let batch = Batch::new(n, d, cfg.batch_size);
+        let mut policy = maddpg.actor_snapshot();
+        policy.set_noise_std(cfg.noise.std_at(env_steps));
+        Ok(Learner { maddpg, replay, policy, schedule, env_steps, episodes, batch })
     }
 
     /// Play one exploring episode of `env`'s current task, store it, and update on schedule.

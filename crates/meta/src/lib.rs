@@ -4,6 +4,7 @@
 pub mod error;
 pub mod evaluate;
 pub mod learner;
+pub mod state;
 pub mod stats;
 pub mod streams;
 pub mod train;
@@ -11,13 +12,14 @@ pub mod train;
 pub use error::{Error, Result};
 pub use evaluate::{evaluate, EvalConfig};
 pub use learner::{Learner, Schedule};
+pub use state::{Base, RngPos, Slot, TrainState};
 pub use stats::{summarize, Summary};
 pub use streams::{stream, Rngs, Stream};
-pub use train::{train, EvalRow, Reporter, TrainConfig};
+pub use train::{train, train_from, EvalRow, Reporter, TrainConfig};
 pub mod pretrain;
 pub mod reptile;
 
-pub use pretrain::{pretrain, Method, OptimizerMode, PretrainConfig, Pretrained, TargetMode};
+pub use pretrain::{pretrain, pretrain_from, Method, OptimizerMode, PretrainConfig, Pretrained, TargetMode};
 pub use reptile::{meta_step, EpsSchedule, Form};
 pub mod finetune;
-pub use finetune::{finetune, FinetuneConfig};
+pub use finetune::{finetune, finetune_from, finetune_learner, finetune_train_config, FinetuneConfig};

@@ -15,7 +15,7 @@ use crate::error::{check, Error, Result};
 use crate::evaluate::{evaluate, EvalConfig};
 use crate::learner::Learner;
 use crate::reptile::{meta_step, EpsSchedule, Form};
-use crate::streams::{stream, Rngs, Stream};
+use crate::state::{Slot, TrainState};
 use crate::train::{EvalRow, Reporter};
 
 /// Which pre-training.
@@ -70,6 +70,9 @@ pub struct PretrainConfig {
     /// META: threads running an epoch's inner loops (they are independent given theta).
     /// 0 = one per inner loop. Results do not depend on it. Default 0.
     pub threads: usize,
+    /// Epochs between saved training states (`chrono train --resume`); 0 = only at the end
+    /// (and when stopped). Default 100.
+    pub checkpoint_every: u64,
 }
 
 impl Default for PretrainConfig {
@@ -83,6 +86,7 @@ impl Default for PretrainConfig {
             targets: TargetMode::Reptile,
             optimizer: OptimizerMode::PerTask,
             threads: 0,
+            checkpoint_every: 100,
         }
     }
 }
@@ -124,7 +128,8 @@ pub struct Pretrained {
     pub last: EvalRow,
 }
 
-/// Pre-train with `method` from `learner` (fresh weights, empty replay) on `tasks`.
+/// Pre-train with `method` from `learner` (fresh weights, empty replay) on `tasks`. (A wrapper
+/// of [`pretrain_from`] from a fresh [`TrainState::pretrain`].)
 #[allow(clippy::too_many_arguments)]
 pub fn pretrain(
     method: Method,
@@ -136,50 +141,82 @@ pub fn pretrain(
     seed: u64,
     reporter: &mut dyn Reporter,
 ) -> Result<Pretrained> {
+    let mut state = TrainState::pretrain(method, learner, tasks.len(), seed);
+    let last = pretrain_from(method, &mut state, env, tasks, cfg, eval, reporter)?;
+    Ok(Pretrained { maddpg: state.theta.take().expect("a pre-training state has theta"), last })
+}
+
+/// Continue pre-training from `state` (fresh from [`TrainState::pretrain`], or loaded) until
+/// `cfg.epochs` epochs are done or the reporter says stop; `state.theta` holds the result. The
+/// reporter gets what [`crate::train_from`] gives it, per epoch.
+#[allow(clippy::too_many_arguments)]
+pub fn pretrain_from(
+    method: Method,
+    state: &mut TrainState,
+    env: &Env,
+    tasks: &[Task],
+    cfg: &PretrainConfig,
+    eval: &EvalConfig,
+    reporter: &mut dyn Reporter,
+) -> Result<EvalRow> {
     cfg.validate(tasks.len())?;
     eval.validate()?;
-    let start = Instant::now();
-    let mut task_rng = stream(seed, Stream::Tasks, 0);
-    let mut eval_env = env.clone();
-    // Per task: its learner (replay buffer, and per the config its targets and Adam state),
-    // its env, rollout buffers and random streams. DR uses only slot 0's learner.
     let n_slots = if method == Method::Meta { tasks.len() } else { 1 };
-    let mut slots: Vec<Slot> = (0..n_slots)
-        .map(|t| Slot {
-            learner: learner.clone(),
-            env: env.clone(),
-            rollout: Rollout::new(env),
-            rngs: Rngs::new(seed, 1 + t as u64),
-        })
-        .collect();
-    let mut theta = learner.maddpg;
+    if state.slots.len() != n_slots || state.theta.is_none() {
+        return Err(Error::Report(format!(
+            "a {method:?} pre-training state on {} tasks has {n_slots} learners and theta, this one has {} learners{}",
+            tasks.len(),
+            state.slots.len(),
+            if state.theta.is_none() { " and no theta" } else { "" }
+        )));
+    }
+    let start = Instant::now();
+    let wall0 = state.wall_s;
+    let mut eval_env = env.clone();
+    // Per task: its env and rollout buffers (rebuilt: an env is reset every episode). The
+    // learners (replay buffer, and per the config targets and Adam state) and their streams
+    // live in the state. DR uses only slot 0.
+    let mut envs: Vec<Env> = (0..n_slots).map(|_| env.clone()).collect();
+    let mut rollouts: Vec<Rollout> = (0..n_slots).map(|_| Rollout::new(env)).collect();
 
-    let report = |theta: &Maddpg, slots: &[Slot], epoch: u64, eval_env: &mut Env, reporter: &mut dyn Reporter| {
-        let mut policy = theta.actor_snapshot();
-        policy.set_noise_std(0.0);
-        let s = evaluate(eval_env, tasks, &mut policy, eval)?;
-        let row = EvalRow {
-            episodes: epoch,
-            env_steps: slots.iter().map(|s| s.learner.env_steps).sum(),
-            updates: slots.iter().map(|s| s.learner.maddpg.updates()).sum(),
-            wall_s: start.elapsed().as_secs_f64(),
-            eval: s,
+    let report =
+        |state: &TrainState, eval_env: &mut Env, reporter: Option<&mut dyn Reporter>| -> Result<(EvalRow, Flow)> {
+            let theta = state.theta.as_ref().expect("checked above");
+            let mut policy = theta.actor_snapshot();
+            policy.set_noise_std(0.0);
+            let s = evaluate(eval_env, tasks, &mut policy, eval)?;
+            let row = EvalRow {
+                episodes: state.done,
+                env_steps: state.env_steps(),
+                updates: state.slots.iter().map(|s| s.learner.maddpg.updates()).sum(),
+                wall_s: wall0 + start.elapsed().as_secs_f64(),
+                eval: s,
+            };
+            let flow = match reporter {
+                Some(rep) => rep.row(&row)?,
+                None => Flow::Continue,
+            };
+            Ok((row, flow))
         };
-        let flow = reporter.row(&row)?;
-        Ok::<_, Error>((row, flow))
+    // A resumed run's row for its last epoch is already out: recompute it only to return it.
+    let (mut last, mut flow) = if state.done == 0 {
+        report(state, &mut eval_env, Some(reporter))?
+    } else {
+        report(state, &mut eval_env, None)?
     };
-    let (mut last, mut flow) = report(&theta, &slots, 0, &mut eval_env, reporter)?;
-    let mut epoch = 0;
-    while flow == Flow::Continue && epoch < cfg.epochs {
-        let chosen = sample_tasks(tasks.len(), cfg.tasks_per_epoch, &mut task_rng);
+    while flow == Flow::Continue && state.done < cfg.epochs {
+        let epoch = state.done;
+        let chosen = sample_tasks(tasks.len(), cfg.tasks_per_epoch, &mut state.tasks);
+        let TrainState { slots, theta, .. } = &mut *state;
+        let theta = theta.as_mut().expect("checked above");
         match method {
             Method::Dr => {
                 let slot = &mut slots[0];
                 for &t in &chosen {
-                    slot.env.set_task(tasks[t])?;
-                    slot.learner.train_episode(&mut slot.env, &mut slot.rollout, &mut slot.rngs)?;
+                    envs[0].set_task(tasks[t])?;
+                    slot.learner.train_episode(&mut envs[0], &mut rollouts[0], &mut slot.rngs)?;
                 }
-                theta = slot.learner.maddpg.clone();
+                *theta = slot.learner.maddpg.clone();
             }
             Method::Meta => {
                 for &t in &chosen {
@@ -192,9 +229,9 @@ pub fn pretrain(
                         s.learner.maddpg.reset_optimizer();
                     }
                     s.learner.maddpg.write_actor_snapshot(&mut s.learner.policy)?;
-                    s.env.set_task(tasks[t])?;
+                    envs[t].set_task(tasks[t])?;
                 }
-                run_inner_loops(&mut slots, &chosen, cfg.threads)?;
+                run_inner_loops(slots, &mut envs, &mut rollouts, &chosen, cfg.threads)?;
                 let phis: Vec<&[f32]> = chosen.iter().map(|&t| slots[t].learner.maddpg.params()).collect();
                 let eps = cfg.eps.at(epoch, cfg.epochs);
                 meta_step(theta.params_mut(), &phis, eps, cfg.form);
@@ -208,36 +245,43 @@ pub fn pretrain(
                 }
             }
         }
-        epoch += 1;
-        let steps: u64 = slots.iter().map(|s| s.learner.env_steps).sum();
-        flow = reporter.progress(epoch, steps);
-        if epoch % cfg.eval_every == 0 || epoch == cfg.epochs || flow == Flow::Stop {
-            let (r, f) = report(&theta, &slots, epoch, &mut eval_env, reporter)?;
+        state.done = epoch + 1;
+        flow = reporter.progress(state.done, state.env_steps());
+        // A stop adds no row of its own (see `train_from`).
+        if state.done % cfg.eval_every == 0 || state.done == cfg.epochs {
+            let (r, f) = report(state, &mut eval_env, Some(reporter))?;
             last = r;
             if flow == Flow::Continue {
                 flow = f;
             }
         }
+        state.wall_s = wall0 + start.elapsed().as_secs_f64();
+        reporter.checkpoint(state)?;
     }
-    Ok(Pretrained { maddpg: theta, last })
-}
-
-struct Slot {
-    learner: Learner,
-    env: Env,
-    rollout: Rollout,
-    rngs: Rngs,
+    Ok(last)
 }
 
 /// One exploring episode (with its inner updates) for each chosen slot, on up to `threads`
 /// threads. Slots are independent, so the result is the same for any thread count.
-fn run_inner_loops(slots: &mut [Slot], chosen: &[usize], threads: usize) -> Result<()> {
+fn run_inner_loops(
+    slots: &mut [Slot],
+    envs: &mut [Env],
+    rollouts: &mut [Rollout],
+    chosen: &[usize],
+    threads: usize,
+) -> Result<()> {
     let threads = if threads == 0 { chosen.len() } else { threads.min(chosen.len()) };
-    let mut work: Vec<&mut Slot> =
-        slots.iter_mut().enumerate().filter(|(i, _)| chosen.contains(i)).map(|(_, s)| s).collect();
+    let mut work: Vec<(&mut Slot, &mut Env, &mut Rollout)> = slots
+        .iter_mut()
+        .zip(envs.iter_mut())
+        .zip(rollouts.iter_mut())
+        .enumerate()
+        .filter(|(i, _)| chosen.contains(i))
+        .map(|(_, ((s, e), r))| (s, e, r))
+        .collect();
     if threads <= 1 {
-        for s in work {
-            s.learner.train_episode(&mut s.env, &mut s.rollout, &mut s.rngs)?;
+        for (s, env, rollout) in work {
+            s.learner.train_episode(env, rollout, &mut s.rngs)?;
         }
         return Ok(());
     }
@@ -247,8 +291,8 @@ fn run_inner_loops(slots: &mut [Slot], chosen: &[usize], threads: usize) -> Resu
             .chunks_mut(per)
             .map(|group| {
                 scope.spawn(move || -> Result<()> {
-                    for s in group.iter_mut() {
-                        s.learner.train_episode(&mut s.env, &mut s.rollout, &mut s.rngs)?;
+                    for (s, env, rollout) in group.iter_mut() {
+                        s.learner.train_episode(env, rollout, &mut s.rngs)?;
                     }
                     Ok(())
                 })

@@ -7,11 +7,11 @@ use chrono_env::{Env, Flow, Rollout, Task};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{check, Result};
+use crate::error::{check, Error, Result};
 use crate::evaluate::{evaluate, EvalConfig};
 use crate::learner::Learner;
+use crate::state::TrainState;
 use crate::stats::Summary;
-use crate::streams::{stream, Rngs, Stream};
 
 /// One evaluation row of a learning curve.
 #[derive(Debug, Clone, PartialEq)]
@@ -29,13 +29,19 @@ pub struct EvalRow {
 }
 
 /// Where evaluation rows and progress go (CSV, progress bar, stop flag): the one place the
-/// library talks to the outside. Returning `Flow::Stop` ends training after the current step.
+/// library talks to the outside. Returning `Flow::Stop` ends training after the current unit
+/// (episode or epoch), without an extra row.
 pub trait Reporter {
     /// A new evaluation row.
     fn row(&mut self, row: &EvalRow) -> Result<Flow>;
     /// Called after every training episode.
     fn progress(&mut self, _episodes: u64, _env_steps: u64) -> Flow {
         Flow::Continue
+    }
+    /// Called after every unit (episode or epoch), after its row if it had one, with the whole
+    /// training state: a reporter that writes checkpoints saves it here when it wants to.
+    fn checkpoint(&mut self, _state: &TrainState) -> Result<()> {
+        Ok(())
     }
 }
 
@@ -47,11 +53,14 @@ pub struct TrainConfig {
     pub episodes: u64,
     /// Episodes between evaluation rows (a row is also written before training). Default 25.
     pub eval_every: u64,
+    /// Episodes between saved training states (`chrono train --resume`); 0 = only at the end
+    /// (and when stopped). Default 50.
+    pub checkpoint_every: u64,
 }
 
 impl Default for TrainConfig {
     fn default() -> Self {
-        TrainConfig { episodes: 3000, eval_every: 25 }
+        TrainConfig { episodes: 3000, eval_every: 25, checkpoint_every: 50 }
     }
 }
 
@@ -65,7 +74,8 @@ impl TrainConfig {
 
 /// Train `learner` for `cfg.episodes` episodes. Each episode plays one of `tasks` (drawn
 /// uniformly from the run's task stream when there are several: domain randomization);
-/// evaluation is on `eval_tasks`. Returns the last evaluation row.
+/// evaluation is on `eval_tasks`. Returns the last evaluation row. (A wrapper of
+/// [`train_from`] from a fresh [`TrainState`]; `learner` is cloned into it once.)
 #[allow(clippy::too_many_arguments)]
 pub fn train(
     learner: &mut Learner,
@@ -77,43 +87,87 @@ pub fn train(
     seed: u64,
     reporter: &mut dyn Reporter,
 ) -> Result<EvalRow> {
+    let mut state = TrainState::train(learner.clone(), seed);
+    let last = train_from(&mut state, env, tasks, eval_tasks, cfg, eval, reporter);
+    if let Some(slot) = state.slots.pop() {
+        *learner = slot.learner;
+    }
+    last
+}
+
+/// Continue single-task training from `state` (fresh from [`TrainState::train`], or loaded)
+/// until `cfg.episodes` episodes are done or the reporter says stop. A fresh state reports a
+/// row before training; a resumed one continues after its last unit, so the rows it reports
+/// are exactly those an uninterrupted run would have reported from there. After every
+/// episode the reporter gets [`Reporter::progress`], the row (every `eval_every` episodes, at
+/// the end and when stopping) and then [`Reporter::checkpoint`] with the state.
+#[allow(clippy::too_many_arguments)]
+pub fn train_from(
+    state: &mut TrainState,
+    env: &mut Env,
+    tasks: &[Task],
+    eval_tasks: &[Task],
+    cfg: &TrainConfig,
+    eval: &EvalConfig,
+    reporter: &mut dyn Reporter,
+) -> Result<EvalRow> {
     cfg.validate()?;
     eval.validate()?;
+    if state.slots.len() != 1 || state.theta.is_some() {
+        return Err(Error::Report(format!(
+            "a single-task training state has one learner and no theta, this one has {} learners{}",
+            state.slots.len(),
+            if state.theta.is_some() { " and a theta" } else { "" }
+        )));
+    }
     let start = Instant::now();
-    let mut rngs = Rngs::new(seed, 0);
-    let mut task_rng = stream(seed, Stream::Tasks, 0);
+    let wall0 = state.wall_s;
     let mut rollout = Rollout::new(env);
-    // Counters of this call (a fine-tuned checkpoint arrives with its pre-training updates).
-    let (base_updates, base_steps, base_episodes) = (learner.maddpg.updates(), learner.env_steps, learner.episodes);
-    let row = |learner: &Learner, env: &mut Env, reporter: &mut dyn Reporter| -> Result<(EvalRow, Flow)> {
+    let base = state.base;
+    let row = |learner: &Learner, env: &mut Env, reporter: Option<&mut dyn Reporter>| -> Result<(EvalRow, Flow)> {
         let s = evaluate(env, eval_tasks, &mut learner.greedy_policy(), eval)?;
         let r = EvalRow {
-            episodes: learner.episodes - base_episodes,
-            env_steps: learner.env_steps - base_steps,
-            updates: learner.maddpg.updates() - base_updates,
-            wall_s: start.elapsed().as_secs_f64(),
+            episodes: learner.episodes - base.episodes,
+            env_steps: learner.env_steps - base.env_steps,
+            updates: learner.maddpg.updates() - base.updates,
+            wall_s: wall0 + start.elapsed().as_secs_f64(),
             eval: s,
         };
-        let flow = reporter.row(&r)?;
+        let flow = match reporter {
+            Some(rep) => rep.row(&r)?,
+            None => Flow::Continue,
+        };
         Ok((r, flow))
     };
-    let (mut last, mut flow) = row(learner, env, reporter)?;
-    while flow == Flow::Continue && learner.episodes - base_episodes < cfg.episodes {
+    let (mut last, mut flow) = if state.done == 0 {
+        row(&state.slots[0].learner, env, Some(reporter))?
+    } else {
+        // Resumed: the row of this unit is already out; recompute it only as the return value.
+        row(&state.slots[0].learner, env, None)?
+    };
+    while flow == Flow::Continue && state.done < cfg.episodes {
+        let TrainState { slots, tasks: task_rng, .. } = &mut *state;
+        let slot = &mut slots[0];
         if tasks.len() > 1 {
             env.set_task(tasks[task_rng.random_range(0..tasks.len())])?;
         } else {
             env.set_task(tasks[0])?;
         }
-        learner.train_episode(env, &mut rollout, &mut rngs)?;
-        let done = learner.episodes - base_episodes;
-        flow = reporter.progress(done, learner.env_steps - base_steps);
-        if done % cfg.eval_every == 0 || done == cfg.episodes || flow == Flow::Stop {
-            let (r, f) = row(learner, env, reporter)?;
+        slot.learner.train_episode(env, &mut rollout, &mut slot.rngs)?;
+        let (done, steps) = (slot.learner.episodes - base.episodes, slot.learner.env_steps - base.env_steps);
+        state.done = done;
+        flow = reporter.progress(done, steps);
+        // A stop adds no row of its own: a resumed run then reports exactly the rows of an
+        // uninterrupted one.
+        if done % cfg.eval_every == 0 || done == cfg.episodes {
+            let (r, f) = row(&state.slots[0].learner, env, Some(reporter))?;
             last = r;
             if flow == Flow::Continue {
                 flow = f;
             }
         }
+        state.wall_s = wall0 + start.elapsed().as_secs_f64();
+        reporter.checkpoint(state)?;
     }
     Ok(last)
 }
