@@ -19,6 +19,9 @@ mod config;
 mod experiment;
 mod progress;
 mod rundir;
+mod signals;
+mod state;
+mod training;
 mod usage;
 
 pub use usage::Usage;

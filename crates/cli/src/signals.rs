@@ -1,0 +1,72 @@
+//! SIGINT / SIGTERM: the first asks training to stop after the current episode (or epoch), save
+//! its state and exit 130 / 143; a second exits at once with that code.
+//!
+//! A minimal handler on the C library's `signal` (BSD semantics on glibc and musl: the handler
+//! stays installed, interrupted system calls restart) rather than a crate: all it does is store
+//! the signal number in an atomic and, the second time, call `_exit`, both async-signal-safe; the
+//! std library already links the C library, and the CLI adds no dependency for two symbols. The
+//! library crates never see signals: the CLI's reporter turns the flag into `Flow::Stop`.
+
+use std::sync::atomic::{AtomicI32, Ordering};
+
+/// The first signal received (0: none).
+static RECEIVED: AtomicI32 = AtomicI32::new(0);
+
+/// SIGINT's number (POSIX).
+pub const SIGINT: i32 = 2;
+/// SIGTERM's number (POSIX).
+pub const SIGTERM: i32 = 15;
+
+#[cfg(unix)]
+mod sys {
+    use std::os::raw::c_int;
+
+    pub type Handler = extern "C" fn(c_int);
+    extern "C" {
+        pub fn signal(signum: c_int, handler: Handler) -> usize;
+        pub fn _exit(status: c_int) -> !;
+    }
+}
+
+#[cfg(unix)]
+extern "C" fn on_signal(sig: std::os::raw::c_int) {
+    if RECEIVED.compare_exchange(0, sig, Ordering::SeqCst, Ordering::SeqCst).is_err() {
+        // A second signal: leave now. The files on disk are whole (rows and states are written
+        // atomically), so nothing is lost but the episode in progress.
+        // SAFETY: _exit is async-signal-safe and takes any status.
+        unsafe { sys::_exit(128 + sig) }
+    }
+}
+
+/// Install the handlers (once, at the start of `main`).
+pub fn install() {
+    #[cfg(unix)]
+    for sig in [SIGINT, SIGTERM] {
+        // SAFETY: `on_signal` only touches an atomic and calls `_exit`.
+        unsafe {
+            sys::signal(sig, on_signal);
+        }
+    }
+}
+
+/// The signal that asked us to stop, if any.
+pub fn received() -> Option<i32> {
+    match RECEIVED.load(Ordering::SeqCst) {
+        0 => None,
+        s => Some(s),
+    }
+}
+
+/// The exit code of a run stopped by `sig` (128 + its number: 130 for SIGINT, 143 for SIGTERM).
+pub fn exit_code(sig: i32) -> i32 {
+    128 + sig
+}
+
+/// The signal's name for messages.
+pub fn name(sig: i32) -> &'static str {
+    match sig {
+        SIGINT => "SIGINT",
+        SIGTERM => "SIGTERM",
+        _ => "a signal",
+    }
+}

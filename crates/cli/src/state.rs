@@ -1,0 +1,394 @@
+//! Saved training states (`RUN_DIR/state/state-<unit>/`), for `--resume`.
+//!
+//! A state is a folder, written whole or not at all: its files go into
+//! `state/.tmp-state-<unit>-<pid>/`, each fsynced, then the folder is renamed to
+//! `state/state-<unit>` (10 digits) and `state/` is fsynced. It holds
+//!
+//! - `theta.safetensors` (pre-training only): theta, a chrono-maddpg checkpoint;
+//! - `learner-<k>.safetensors`: learner k's online and target networks, Adam moments and step,
+//!   update count (the format of `Maddpg::save`);
+//! - `replay-<k>.bin`: learner k's replay buffer (see [`write_replay`]);
+//! - `state.toml`, written last: the format, command and kind, the units done, the CSV rows
+//!   written so far, wall-clock seconds, the counters of the start, the task stream's exact
+//!   position, per learner its env steps, episodes and three streams, and the byte length and
+//!   FNV-1a 64 hash of every other file.
+//!
+//! Loading checks every length and hash before it parses anything, so a truncated or corrupt
+//! file is an error naming it; [`load_newest`] then falls back to the previous state.
+
+use std::fs::File;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{anyhow, bail, Context, Result};
+use chrono_maddpg::{Maddpg, MaddpgConfig, ReplayBuffer};
+use chrono_meta::{Base, Learner, RngPos, Rngs, Schedule, Slot, TrainState};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// The folder of a run's states.
+pub const DIR: &str = "state";
+/// States kept (older ones are removed once a newer one is whole).
+pub const KEEP: usize = 3;
+/// `format` of `state.toml`.
+pub const FORMAT: &str = "chrono-state/1";
+const MANIFEST: &str = "state.toml";
+const REPLAY_MAGIC: &[u8; 8] = b"CHRRPL01";
+
+/// What a state belongs to, besides the learners.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct Header {
+    /// `train` or `eval`.
+    pub command: String,
+    /// `maddpg`, `dr`, `meta` (train) or `finetune` (eval).
+    pub kind: String,
+    /// Data rows of the run's CSV when the state was written.
+    pub csv_rows: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+struct Stream {
+    /// The key, 64 hex digits.
+    seed: String,
+    stream: u64,
+    /// Decimal (a u128 does not fit a TOML integer).
+    word_pos: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+struct FileSum {
+    name: String,
+    bytes: u64,
+    fnv1a64: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+struct LearnerEntry {
+    env_steps: u64,
+    episodes: u64,
+    env_stream: Stream,
+    noise_stream: Stream,
+    replay_stream: Stream,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+struct Manifest {
+    format: String,
+    #[serde(flatten)]
+    header: Header,
+    done: u64,
+    wall_s: f64,
+    base_updates: u64,
+    base_env_steps: u64,
+    base_episodes: u64,
+    has_theta: bool,
+    task_stream: Stream,
+    learner: Vec<LearnerEntry>,
+    file: Vec<FileSum>,
+}
+
+/// FNV-1a, 64 bits, streamed.
+#[derive(Clone, Copy)]
+struct Fnv(u64);
+
+impl Fnv {
+    fn new() -> Self {
+        Fnv(0xcbf2_9ce4_8422_2325)
+    }
+    fn update(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0 ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn stream_of(r: &ChaCha8Rng) -> Stream {
+    let p = RngPos::of(r);
+    Stream { seed: hex(&p.seed), stream: p.stream, word_pos: p.word_pos.to_string() }
+}
+
+fn rng_of(s: &Stream, what: &str) -> Result<ChaCha8Rng> {
+    let bad = || anyhow!("{what}: bad stream position {s:?}");
+    if s.seed.len() != 64 {
+        return Err(bad());
+    }
+    let mut seed = [0u8; 32];
+    for (i, b) in seed.iter_mut().enumerate() {
+        *b = u8::from_str_radix(&s.seed[2 * i..2 * i + 2], 16).map_err(|_| bad())?;
+    }
+    let word_pos: u128 = s.word_pos.parse().map_err(|_| bad())?;
+    Ok(RngPos { seed, stream: s.stream, word_pos }.rng())
+}
+
+/// Write a replay buffer: `CHRRPL01`, then little-endian u64 `n_agents, obs_dim, capacity, len,
+/// next_slot`, then f32 obs `[len, N*D]`, actions `[len, N*2]`, rewards `[len, N]`, next obs
+/// `[len, N*D]`. Returns the bytes written and their hash.
+fn write_replay(path: &Path, rb: &ReplayBuffer) -> Result<(u64, u64)> {
+    let ctx = || format!("{}: write", path.display());
+    let mut out = std::io::BufWriter::with_capacity(1 << 20, File::create(path).with_context(ctx)?);
+    let (mut h, mut n) = (Fnv::new(), 0u64);
+    let mut put = |out: &mut std::io::BufWriter<File>, b: &[u8]| -> Result<()> {
+        h.update(b);
+        n += b.len() as u64;
+        out.write_all(b).with_context(ctx)
+    };
+    put(&mut out, REPLAY_MAGIC)?;
+    for v in [rb.n_agents(), rb.obs_dim(), rb.capacity(), rb.len(), rb.next_slot()] {
+        put(&mut out, &(v as u64).to_le_bytes())?;
+    }
+    let mut buf = Vec::with_capacity(1 << 16);
+    for part in [rb.raw_obs(), rb.raw_actions(), rb.raw_rewards(), rb.raw_next_obs()] {
+        for chunk in part.chunks(1 << 14) {
+            buf.clear();
+            buf.extend(chunk.iter().flat_map(|x| x.to_le_bytes()));
+            put(&mut out, &buf)?;
+        }
+    }
+    let f = out.into_inner().map_err(|e| e.into_error()).with_context(ctx)?;
+    f.sync_all().with_context(|| format!("{}: fsync", path.display()))?;
+    Ok((n, h.0))
+}
+
+fn read_replay(path: &Path, bytes: &[u8]) -> Result<ReplayBuffer> {
+    let bad = |why: &str| anyhow!("{}: {why}", path.display());
+    if bytes.len() < 48 || &bytes[..8] != REPLAY_MAGIC {
+        return Err(bad("not a chrono replay buffer (CHRRPL01)"));
+    }
+    let word = |i: usize| u64::from_le_bytes(bytes[8 + 8 * i..16 + 8 * i].try_into().expect("8 bytes")) as usize;
+    let (n, d, cap, len, next) = (word(0), word(1), word(2), word(3), word(4));
+    let floats = [len * n * d, len * n * 2, len * n, len * n * d];
+    let total: usize = floats.iter().sum();
+    if len > cap || bytes.len() != 48 + 4 * total {
+        return Err(bad(&format!("{} bytes for {len} transitions of {n} agents x {d} floats", bytes.len())));
+    }
+    let mut at = 48;
+    let mut parts = floats.iter().map(|&k| {
+        let v: Vec<f32> =
+            bytes[at..at + 4 * k].chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        at += 4 * k;
+        v
+    });
+    let (o, a, r, no) = (parts.next().unwrap(), parts.next().unwrap(), parts.next().unwrap(), parts.next().unwrap());
+    ReplayBuffer::from_parts(n, d, cap, next, o, a, r, no).map_err(|e| bad(&e.to_string()))
+}
+
+fn hash_file(path: &Path) -> Result<(u64, u64)> {
+    let bytes = std::fs::read(path).with_context(|| format!("{}: read", path.display()))?;
+    let mut h = Fnv::new();
+    h.update(&bytes);
+    Ok((bytes.len() as u64, h.0))
+}
+
+fn sync_dir(dir: &Path) {
+    // Makes a rename durable; best effort (not every platform can fsync a folder).
+    if let Ok(d) = File::open(dir) {
+        let _ = d.sync_all();
+    }
+}
+
+/// The states of `run_dir`, newest first: (units done, folder).
+pub fn list(run_dir: &Path) -> Vec<(u64, PathBuf)> {
+    let mut out: Vec<(u64, PathBuf)> = std::fs::read_dir(run_dir.join(DIR))
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let unit = name.strip_prefix("state-")?.parse().ok()?;
+            Some((unit, e.path()))
+        })
+        .collect();
+    out.sort_by(|a, b| b.cmp(a));
+    out
+}
+
+/// Write `state` as `run_dir/state/state-<done>` (atomically, see the module docs) and keep the
+/// newest [`KEEP`]. Returns the folder.
+pub fn save(run_dir: &Path, state: &TrainState, header: &Header) -> Result<PathBuf> {
+    let states = run_dir.join(DIR);
+    std::fs::create_dir_all(&states).with_context(|| format!("{}: cannot create", states.display()))?;
+    let name = format!("state-{:010}", state.done);
+    let tmp = states.join(format!(".tmp-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
+    let mut files = Vec::new();
+    let mut sum_of = |file: &str, (bytes, h): (u64, u64)| {
+        files.push(FileSum { name: file.to_string(), bytes, fnv1a64: format!("{h:016x}") })
+    };
+    if let Some(theta) = &state.theta {
+        let p = tmp.join("theta.safetensors");
+        theta.save(&p)?;
+        sum_of("theta.safetensors", hash_file(&p)?);
+    }
+    let mut learners = Vec::new();
+    for (k, s) in state.slots.iter().enumerate() {
+        let f = format!("learner-{k}.safetensors");
+        let p = tmp.join(&f);
+        s.learner.maddpg.save(&p)?;
+        sum_of(&f, hash_file(&p)?);
+        let f = format!("replay-{k}.bin");
+        sum_of(&f, write_replay(&tmp.join(&f), &s.learner.replay)?);
+        learners.push(LearnerEntry {
+            env_steps: s.learner.env_steps,
+            episodes: s.learner.episodes,
+            env_stream: stream_of(&s.rngs.env),
+            noise_stream: stream_of(&s.rngs.noise),
+            replay_stream: stream_of(&s.rngs.replay),
+        });
+    }
+    let m = Manifest {
+        format: FORMAT.into(),
+        header: header.clone(),
+        done: state.done,
+        wall_s: state.wall_s,
+        base_updates: state.base.updates,
+        base_env_steps: state.base.env_steps,
+        base_episodes: state.base.episodes,
+        has_theta: state.theta.is_some(),
+        task_stream: stream_of(&state.tasks),
+        learner: learners,
+        file: files,
+    };
+    let text = toml::to_string(&m).context("serialize the state manifest")?;
+    let mp = tmp.join(MANIFEST);
+    let mut f = File::create(&mp).with_context(|| format!("{}: cannot create", mp.display()))?;
+    f.write_all(text.as_bytes()).with_context(|| format!("{}: write", mp.display()))?;
+    f.sync_all().with_context(|| format!("{}: fsync", mp.display()))?;
+    drop(f);
+    sync_dir(&tmp);
+    let dst = states.join(&name);
+    if dst.exists() {
+        // A state of the same unit (a resumed run saving again where it started): replace it.
+        std::fs::remove_dir_all(&dst).with_context(|| format!("{}: cannot replace", dst.display()))?;
+    }
+    std::fs::rename(&tmp, &dst).with_context(|| format!("{}: rename", dst.display()))?;
+    sync_dir(&states);
+    for (_, old) in list(run_dir).into_iter().skip(KEEP) {
+        let _ = std::fs::remove_dir_all(old);
+    }
+    Ok(dst)
+}
+
+/// What [`load`] needs from the config.
+pub struct Spec<'a> {
+    /// `[maddpg]`.
+    pub maddpg: &'a MaddpgConfig,
+    /// `[schedule]`.
+    pub schedule: &'a Schedule,
+    /// Agents.
+    pub n_agents: usize,
+    /// Floats per observation.
+    pub obs_dim: usize,
+    /// The header the state must have (its `csv_rows` is ignored).
+    pub command: &'a str,
+    /// `kind` it must have.
+    pub kind: &'a str,
+}
+
+/// Load the state in folder `dir`, checked against `spec`.
+pub fn load(dir: &Path, spec: &Spec<'_>) -> Result<(TrainState, Header)> {
+    let mp = dir.join(MANIFEST);
+    let text = std::fs::read_to_string(&mp).with_context(|| format!("{}: cannot read", mp.display()))?;
+    let m: Manifest = toml::from_str(&text).map_err(|e| anyhow!("{}: {}", mp.display(), e.message().trim()))?;
+    if m.format != FORMAT {
+        bail!("{}: format {:?}, expected {FORMAT:?}", mp.display(), m.format);
+    }
+    if m.header.command != spec.command || m.header.kind != spec.kind {
+        bail!(
+            "{}: a state of `chrono {}` ({}), this run is `chrono {}` ({})",
+            mp.display(),
+            m.header.command,
+            m.header.kind,
+            spec.command,
+            spec.kind
+        );
+    }
+    // Every file whole and unchanged before anything is parsed.
+    let mut data = std::collections::BTreeMap::new();
+    for f in &m.file {
+        let p = dir.join(&f.name);
+        let bytes = std::fs::read(&p).with_context(|| format!("{}: cannot read", p.display()))?;
+        let mut h = Fnv::new();
+        h.update(&bytes);
+        if bytes.len() as u64 != f.bytes || format!("{:016x}", h.0) != f.fnv1a64 {
+            bail!(
+                "{}: {} bytes with hash {:016x}, the state recorded {} bytes with hash {} (truncated or corrupt)",
+                p.display(),
+                bytes.len(),
+                h.0,
+                f.bytes,
+                f.fnv1a64
+            );
+        }
+        data.insert(f.name.clone(), (p, bytes));
+    }
+    let file = |name: &str| data.get(name).ok_or_else(|| anyhow!("{}: lists no file {name}", mp.display()));
+    let maddpg = |name: &str| -> Result<Maddpg> {
+        let (p, _) = file(name)?;
+        Ok(Maddpg::load(spec.maddpg, p, spec.n_agents, spec.obs_dim)?)
+    };
+    let theta = if m.has_theta { Some(maddpg("theta.safetensors")?) } else { None };
+    let mut slots = Vec::new();
+    for (k, l) in m.learner.iter().enumerate() {
+        let net = maddpg(&format!("learner-{k}.safetensors"))?;
+        let (p, bytes) = file(&format!("replay-{k}.bin"))?;
+        let replay = read_replay(p, bytes)?;
+        let learner = Learner::from_parts(net, replay, spec.schedule.clone(), l.env_steps, l.episodes)
+            .with_context(|| format!("{}: learner {k}", dir.display()))?;
+        let what = |s: &str| format!("{}: learner {k} {s} stream", mp.display());
+        let rngs = Rngs {
+            env: rng_of(&l.env_stream, &what("env"))?,
+            noise: rng_of(&l.noise_stream, &what("noise"))?,
+            replay: rng_of(&l.replay_stream, &what("replay"))?,
+        };
+        slots.push(Slot { learner, rngs });
+    }
+    let state = TrainState {
+        done: m.done,
+        slots,
+        theta,
+        tasks: rng_of(&m.task_stream, &format!("{}: task stream", mp.display()))?,
+        base: Base { updates: m.base_updates, env_steps: m.base_env_steps, episodes: m.base_episodes },
+        wall_s: m.wall_s,
+    };
+    Ok((state, m.header))
+}
+
+/// The newest state of `run_dir` that loads, with a warning on stderr for each newer one that
+/// does not (a kill or a crash while it was written, or a damaged file). `None` if the run has
+/// no state at all; an error if it has some and none loads.
+pub fn load_newest(run_dir: &Path, spec: &Spec<'_>) -> Result<Option<(TrainState, Header, PathBuf)>> {
+    let states = list(run_dir);
+    if states.is_empty() {
+        return Ok(None);
+    }
+    let mut reasons = Vec::new();
+    for (_, dir) in &states {
+        match load(dir, spec) {
+            Ok((s, h)) => return Ok(Some((s, h, dir.clone()))),
+            Err(e) => {
+                eprintln!("warning: cannot load {}: {e:#}; trying the previous state", dir.display());
+                reasons.push(format!("{e:#}"));
+            }
+        }
+    }
+    bail!("{}: no loadable state ({} tried; the newest: {})", run_dir.join(DIR).display(), states.len(), reasons[0])
+}
+
+/// Remove temp folders of states that were being written when a process died.
+pub fn clean_partial(run_dir: &Path) {
+    for e in std::fs::read_dir(run_dir.join(DIR)).into_iter().flatten().flatten() {
+        if e.file_name().to_string_lossy().starts_with(".tmp-state-") {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
+}
