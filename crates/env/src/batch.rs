@@ -14,9 +14,9 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::env::EnvConfig;
 use crate::error::EnvError;
-use crate::params::{sqrt_lt_threshold, CONTACT_CUTOFF};
+use crate::params::sqrt_lt_threshold;
 use crate::physics::clip_action;
-use crate::physics::softplus;
+use crate::physics::{contact_reach2, pair_force};
 use crate::scenario::{self, obs_dim};
 use crate::state::WorldState;
 use crate::task::Task;
@@ -120,9 +120,7 @@ impl BatchEnv {
         // Stage 2: contact forces, pairs in the reference order. Squared distances for a whole
         // row of worlds first (vectorized), then the rare close pairs one by one.
         let dist_min = p.agent_radius + p.agent_radius;
-        let k = p.contact_margin;
-        let reach = dist_min + CONTACT_CUTOFF * k;
-        let reach2 = reach * reach;
+        let reach2 = contact_reach2(&p);
         for a in 0..n {
             for b in (a + 1)..n {
                 let (ra, rb) = (a * ne..(a + 1) * ne, b * ne..(b + 1) * ne);
@@ -145,10 +143,7 @@ impl BatchEnv {
                     let (ia, ib) = (a * ne + e, b * ne + e);
                     let dx = self.px[ia] - self.px[ib];
                     let dy = self.py[ia] - self.py[ib];
-                    let dist = d2.sqrt();
-                    let pen = softplus(-(dist - dist_min) / k) * k;
-                    let fx = p.contact_force * dx / dist * pen;
-                    let fy = p.contact_force * dy / dist * pen;
+                    let (fx, fy) = pair_force(&p, dx, dy, d2);
                     self.fx[ia] += fx;
                     self.fy[ia] += fy;
                     self.fx[ib] -= fx;

@@ -55,16 +55,32 @@ pub fn action_forces(p: &WorldParams, n: usize, actions: &[f32], clipped: &mut [
     f
 }
 
+/// Squared centre distance beyond which the contact force is skipped (see [`CONTACT_CUTOFF`]).
+#[inline]
+pub fn contact_reach2(p: &WorldParams) -> f64 {
+    let reach = p.agent_radius + p.agent_radius + CONTACT_CUTOFF * p.contact_margin;
+    reach * reach
+}
+
+/// The contact force on agent a from agent b (`-` of it acts on b), given `delta = p_a - p_b`
+/// and its squared length `d2` (`0 < d2 < contact_reach2`): `contact_force * delta / dist *
+/// k * softplus(-(dist - dist_min) / k)`, in core.py's operation order.
+#[inline]
+pub fn pair_force(p: &WorldParams, dx: f64, dy: f64, d2: f64) -> (f64, f64) {
+    let dist_min = p.agent_radius + p.agent_radius;
+    let k = p.contact_margin;
+    let dist = d2.sqrt();
+    let penetration = softplus(-(dist - dist_min) / k) * k;
+    (p.contact_force * dx / dist * penetration, p.contact_force * dy / dist * penetration)
+}
+
 /// Stage 2: soft contact between every pair of agents (`World.get_collision_force`):
 /// `contact_force * delta / dist * k * softplus(-(dist - dist_min) / k)`, `+` on a, `-` on b.
 /// Coincident agents (`dist == 0`) exert no force (the reference would divide by zero).
 #[inline]
 pub fn contact_forces(p: &WorldParams, s: &WorldState, f: &mut Forces) {
     let n = s.n;
-    let dist_min = p.agent_radius + p.agent_radius;
-    let k = p.contact_margin;
-    let reach = dist_min + CONTACT_CUTOFF * k;
-    let reach2 = reach * reach;
+    let reach2 = contact_reach2(p);
     for a in 0..n {
         for b in (a + 1)..n {
             let dx = s.px[a] - s.px[b];
@@ -73,10 +89,7 @@ pub fn contact_forces(p: &WorldParams, s: &WorldState, f: &mut Forces) {
             if d2 >= reach2 || d2 == 0.0 {
                 continue;
             }
-            let dist = d2.sqrt();
-            let penetration = softplus(-(dist - dist_min) / k) * k;
-            let fx = p.contact_force * dx / dist * penetration;
-            let fy = p.contact_force * dy / dist * penetration;
+            let (fx, fy) = pair_force(p, dx, dy, d2);
             f.fx[a] += fx;
             f.fy[a] += fy;
             f.fx[b] -= fx;
