@@ -135,6 +135,7 @@ fn maddpg_stopped_and_resumed_equals_uninterrupted_and_drops_rows_after_the_stat
     let o = ok(&["train", "--resume", s(&b)]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("state-0000000006"), "{}", String::from_utf8_lossy(&o.stderr));
     assert_same_run(&a, &b, "train.csv");
+    assert!(!b.join("state").exists(), "a finished run keeps no states");
     // A finished run says so and does nothing.
     let o = ok(&["train", "--resume", s(&b)]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("finished"), "{}", String::from_utf8_lossy(&o.stdout));

@@ -46,8 +46,8 @@ pub struct Args {
     /// Run directory (default: runs/<name>__eval-task<T>__s<seed>__<UTC time>).
     #[arg(long, conflicts_with = "resume")]
     out: Option<PathBuf>,
-    /// Save the whole training state every N episodes, keeping the last 3; 0 = only at the end
-    /// and when stopped (overrides finetune.checkpoint-every).
+    /// Save the whole training state every N episodes, keeping the last 3; 0 = only before the
+    /// first and when stopped (overrides finetune.checkpoint-every). A finished run keeps none.
     #[arg(long, value_name = "N")]
     checkpoint_every: Option<u64>,
     /// Continue the fine-tuning run in RUN_DIR exactly where its newest saved state left it.
@@ -272,6 +272,7 @@ fn go(
         }
     };
     state.slots[0].learner.maddpg.save(dir.join(CHECKPOINT))?;
+    state::remove_all(dir)?;
     let secs = start.elapsed().as_secs_f64();
     println!(
         "fine-tuned {source} on task {} for {} episodes ({} env steps, {} updates) in {:.1} s: eval return {:.2} +- {:.2}; {}",

@@ -39,8 +39,8 @@ pub struct Args {
     #[arg(long = "set", value_name = "KEY=VALUE", conflicts_with = "resume")]
     sets: Vec<String>,
     /// Save the whole training state every N episodes (maddpg) or epochs (dr, meta), keeping
-    /// the last 3; 0 = only at the end and when stopped (overrides train.checkpoint-every /
-    /// pretrain.checkpoint-every).
+    /// the last 3; 0 = only before the first and when stopped (overrides
+    /// train.checkpoint-every / pretrain.checkpoint-every). A finished run keeps none.
     #[arg(long, value_name = "N")]
     checkpoint_every: Option<u64>,
     /// Continue the run in RUN_DIR exactly where its newest saved state left it (its config,
@@ -302,6 +302,7 @@ fn go(
         None => &state.slots[0].learner.maddpg,
     };
     maddpg.save(dir.join(CHECKPOINT))?;
+    state::remove_all(dir)?;
     let secs = start.elapsed().as_secs_f64();
     let steps = state.env_steps() - steps0;
     println!(

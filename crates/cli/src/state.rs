@@ -11,7 +11,7 @@
 //! - `state.toml`, written last: the format, command and kind, the units done, the CSV rows
 //!   written so far, wall-clock seconds, the counters of the start, the task stream's exact
 //!   position, per learner its env steps, episodes and three streams, and the byte length and
-//!   FNV-1a 64 hash of every other file.
+//!   hash (FNV-1a 64 over 64-bit words) of every other file.
 //!
 //! Loading checks every length and hash before it parses anything, so a truncated or corrupt
 //! file is an error naming it; [`load_newest`] then falls back to the previous state.
@@ -62,7 +62,7 @@ struct Stream {
 struct FileSum {
     name: String,
     bytes: u64,
-    fnv1a64: String,
+    hash: String,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -92,18 +92,47 @@ struct Manifest {
     file: Vec<FileSum>,
 }
 
-/// FNV-1a, 64 bits, streamed.
-#[derive(Clone, Copy)]
-struct Fnv(u64);
+/// FNV-1a, 64 bits, over little-endian 64-bit words (a tail shorter than 8 bytes is padded
+/// with zeros), streamed: eight times fewer multiplications than the byte-wise hash, so hashing
+/// a large replay buffer costs less than writing it.
+#[derive(Clone)]
+struct Fnv {
+    h: u64,
+    tail: Vec<u8>,
+}
 
 impl Fnv {
     fn new() -> Self {
-        Fnv(0xcbf2_9ce4_8422_2325)
+        Fnv { h: 0xcbf2_9ce4_8422_2325, tail: Vec::with_capacity(8) }
     }
-    fn update(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.0 = (self.0 ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+    fn word(&mut self, w: u64) {
+        self.h = (self.h ^ w).wrapping_mul(0x0100_0000_01b3);
+    }
+    fn update(&mut self, mut bytes: &[u8]) {
+        if !self.tail.is_empty() {
+            let take = (8 - self.tail.len()).min(bytes.len());
+            self.tail.extend_from_slice(&bytes[..take]);
+            bytes = &bytes[take..];
+            if self.tail.len() < 8 {
+                return;
+            }
+            let w = u64::from_le_bytes(self.tail[..].try_into().expect("8 bytes"));
+            self.word(w);
+            self.tail.clear();
         }
+        let mut chunks = bytes.chunks_exact(8);
+        for c in &mut chunks {
+            self.word(u64::from_le_bytes(c.try_into().expect("8 bytes")));
+        }
+        self.tail.extend_from_slice(chunks.remainder());
+    }
+    fn finish(mut self) -> u64 {
+        if !self.tail.is_empty() {
+            self.tail.resize(8, 0);
+            let w = u64::from_le_bytes(self.tail[..].try_into().expect("8 bytes"));
+            self.word(w);
+        }
+        self.h
     }
 }
 
@@ -155,7 +184,7 @@ fn write_replay(path: &Path, rb: &ReplayBuffer) -> Result<(u64, u64)> {
     }
     let f = out.into_inner().map_err(|e| e.into_error()).with_context(ctx)?;
     f.sync_all().with_context(|| format!("{}: fsync", path.display()))?;
-    Ok((n, h.0))
+    Ok((n, h.finish()))
 }
 
 fn read_replay(path: &Path, bytes: &[u8]) -> Result<ReplayBuffer> {
@@ -185,7 +214,7 @@ fn hash_file(path: &Path) -> Result<(u64, u64)> {
     let bytes = std::fs::read(path).with_context(|| format!("{}: read", path.display()))?;
     let mut h = Fnv::new();
     h.update(&bytes);
-    Ok((bytes.len() as u64, h.0))
+    Ok((bytes.len() as u64, h.finish()))
 }
 
 fn sync_dir(dir: &Path) {
@@ -222,7 +251,7 @@ pub fn save(run_dir: &Path, state: &TrainState, header: &Header) -> Result<PathB
     std::fs::create_dir(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
     let mut files = Vec::new();
     let mut sum_of = |file: &str, (bytes, h): (u64, u64)| {
-        files.push(FileSum { name: file.to_string(), bytes, fnv1a64: format!("{h:016x}") })
+        files.push(FileSum { name: file.to_string(), bytes, hash: format!("{h:016x}") })
     };
     if let Some(theta) = &state.theta {
         let p = tmp.join("theta.safetensors");
@@ -319,14 +348,15 @@ pub fn load(dir: &Path, spec: &Spec<'_>) -> Result<(TrainState, Header)> {
         let bytes = std::fs::read(&p).with_context(|| format!("{}: cannot read", p.display()))?;
         let mut h = Fnv::new();
         h.update(&bytes);
-        if bytes.len() as u64 != f.bytes || format!("{:016x}", h.0) != f.fnv1a64 {
+        let h = h.finish();
+        if bytes.len() as u64 != f.bytes || format!("{h:016x}") != f.hash {
             bail!(
                 "{}: {} bytes with hash {:016x}, the state recorded {} bytes with hash {} (truncated or corrupt)",
                 p.display(),
                 bytes.len(),
-                h.0,
+                h,
                 f.bytes,
-                f.fnv1a64
+                f.hash
             );
         }
         data.insert(f.name.clone(), (p, bytes));
@@ -384,11 +414,44 @@ pub fn load_newest(run_dir: &Path, spec: &Spec<'_>) -> Result<Option<(TrainState
     bail!("{}: no loadable state ({} tried; the newest: {})", run_dir.join(DIR).display(), states.len(), reasons[0])
 }
 
+/// Remove every state of a finished run (its checkpoint is written: a state is only for
+/// resuming, and as large as the replay buffers).
+pub fn remove_all(run_dir: &Path) -> Result<()> {
+    let d = run_dir.join(DIR);
+    if d.exists() {
+        std::fs::remove_dir_all(&d).with_context(|| format!("{}: cannot remove", d.display()))?;
+    }
+    Ok(())
+}
+
 /// Remove temp folders of states that were being written when a process died.
 pub fn clean_partial(run_dir: &Path) {
     for e in std::fs::read_dir(run_dir.join(DIR)).into_iter().flatten().flatten() {
         if e.file_name().to_string_lossy().starts_with(".tmp-state-") {
             let _ = std::fs::remove_dir_all(e.path());
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Fnv;
+
+    #[test]
+    fn the_hash_does_not_depend_on_how_the_bytes_are_split() {
+        let bytes: Vec<u8> = (0..1000u32).map(|i| (i * 7 % 251) as u8).collect();
+        let mut whole = Fnv::new();
+        whole.update(&bytes);
+        let whole = whole.finish();
+        for split in [1, 3, 8, 13, 999] {
+            let mut h = Fnv::new();
+            for c in bytes.chunks(split) {
+                h.update(c);
+            }
+            assert_eq!(h.finish(), whole, "split {split}");
+        }
+        let mut other = Fnv::new();
+        other.update(&bytes[..999]);
+        assert_ne!(other.finish(), whole);
     }
 }

@@ -41,7 +41,7 @@ pub struct RunReporter {
     pub dir: PathBuf,
     /// Command and kind written into every state.
     pub header: Header,
-    /// Units between states (0: only at the end and when stopped).
+    /// Units between states (0: only the first and when stopped).
     pub every: u64,
     /// Units of the whole run.
     pub total: u64,
@@ -100,8 +100,10 @@ impl Reporter for RunReporter {
     }
 
     fn checkpoint(&mut self, state: &TrainState) -> chrono_meta::Result<()> {
+        // None after the last unit: the run's checkpoint is written next, and a finished run
+        // keeps no states.
         let due = self.every > 0 && state.done % self.every == 0;
-        if due || self.stopped.is_some() || state.done >= self.total {
+        if (due || self.stopped.is_some()) && state.done < self.total {
             self.save(state).map_err(|e| chrono_meta::Error::Report(format!("saving the training state: {e:#}")))?;
         }
         Ok(())

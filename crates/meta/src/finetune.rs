@@ -26,8 +26,8 @@ pub struct FinetuneConfig {
     /// Copy the online weights into the target networks first (true) or keep the checkpoint's
     /// targets (false). Default false.
     pub sync_targets: bool,
-    /// Episodes between saved training states (`chrono eval --resume`); 0 = only at the end
-    /// (and when stopped). Default 50.
+    /// Episodes between saved training states (`chrono eval --resume`); 0 = none but the first
+    /// and the one written when stopped. Default 100.
     pub checkpoint_every: u64,
 }
 
@@ -38,7 +38,7 @@ impl Default for FinetuneConfig {
             eval_every: 5,
             reset_optimizer: true,
             sync_targets: false,
-            checkpoint_every: 50,
+            checkpoint_every: 100,
         }
     }
 }

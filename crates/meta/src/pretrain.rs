@@ -70,8 +70,9 @@ pub struct PretrainConfig {
     /// META: threads running an epoch's inner loops (they are independent given theta).
     /// 0 = one per inner loop. Results do not depend on it. Default 0.
     pub threads: usize,
-    /// Epochs between saved training states (`chrono train --resume`); 0 = only at the end
-    /// (and when stopped). Default 100.
+    /// Epochs between saved training states (`chrono train --resume`); 0 = none but the first
+    /// and the one written when stopped. Default 1000 (a META state holds four replay buffers:
+    /// 350 MB at the end of the paper's 10,000 epochs).
     pub checkpoint_every: u64,
 }
 
@@ -86,7 +87,7 @@ impl Default for PretrainConfig {
             targets: TargetMode::Reptile,
             optimizer: OptimizerMode::PerTask,
             threads: 0,
-            checkpoint_every: 100,
+            checkpoint_every: 1000,
         }
     }
 }

@@ -53,14 +53,15 @@ pub struct TrainConfig {
     pub episodes: u64,
     /// Episodes between evaluation rows (a row is also written before training). Default 25.
     pub eval_every: u64,
-    /// Episodes between saved training states (`chrono train --resume`); 0 = only at the end
-    /// (and when stopped). Default 50.
+    /// Episodes between saved training states (`chrono train --resume`); 0 = none but the
+    /// first and the one written when stopped. Default 250 (a state costs ~70 ms of fsyncs
+    /// here, docs/implementation-details.md).
     pub checkpoint_every: u64,
 }
 
 impl Default for TrainConfig {
     fn default() -> Self {
-        TrainConfig { episodes: 3000, eval_every: 25, checkpoint_every: 50 }
+        TrainConfig { episodes: 3000, eval_every: 25, checkpoint_every: 250 }
     }
 }
 
