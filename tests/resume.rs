@@ -288,6 +288,26 @@ fn a_numeric_fault_names_what_and_where_and_leaves_the_last_finite_state() {
     // The state of episode 2 (rebuilt from the start's) records the CSV as it is.
     let st = std::fs::read_to_string(d.join("state/state-0000000002/state.toml")).unwrap();
     assert!(st.contains("done = 2") && st.contains(&format!("csv-rows = {}", csv.lines().count() - 1)), "{st}");
+    // It is the state the run had: the same bytes as one written after episode 2 directly.
+    let e = tmp("nan-every");
+    let o = chrono(&[
+        "train",
+        "--config",
+        s(&cfg),
+        "--seed",
+        "5",
+        "--out",
+        s(&e),
+        "--checkpoint-every",
+        "1",
+        "--set",
+        "maddpg.actor_lr=1e30",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    for f in ["learner-0.safetensors", "replay-0.bin"] {
+        let (x, y) = (d.join("state/state-0000000002").join(f), e.join("state/state-0000000002").join(f));
+        assert!(std::fs::read(&x).unwrap() == std::fs::read(&y).unwrap(), "{f} differs");
+    }
 }
 
 #[test]
