@@ -123,7 +123,13 @@ pub fn report(dir: &Path) -> Result<Vec<String>> {
     if tasks.is_empty() {
         return Err(Usage(format!("{}: no finished fine-tuning runs to report", dir.display())).into());
     }
-    let spec = TableSpec { steps: cfg.table_steps.clone(), ..Default::default() };
+    // The paper's Tables 1-2 are for beta = 1: show them only beside a beta = 1 protocol.
+    let beta_1 = cfg
+        .set
+        .iter()
+        .filter_map(|s| s.strip_prefix("env.beta="))
+        .all(|b| b.trim().parse::<f64>().is_ok_and(|b| b == 1.0));
+    let spec = TableSpec { steps: cfg.table_steps.clone(), with_paper: beta_1, ..Default::default() };
     let md = render_tables(&tasks, &spec)?;
     crate::atomic::write(&dir.join("tables.md"), md.as_bytes(), "experiment directory")?;
     put("tables.md");
