@@ -72,6 +72,22 @@ fn tiny_experiment_end_to_end_resume_and_shards() {
     assert!(err.contains("15 already finished, 1 to do"), "{err}");
     assert_eq!(std::fs::read_to_string(a.join("tables.md")).unwrap(), tables, "same seed, same run, same table");
 
+    // A run interrupted after saving a state is resumed, not restarted, and ends the same.
+    let c = d.join("interrupted");
+    let plan =
+        String::from_utf8(chrono(&["experiment", "--config", s(&cfg), "--plan", "--out", s(&c)]).stdout).unwrap();
+    let first: Vec<String> =
+        plan.lines().next().unwrap().split('\t').nth(3).unwrap().split(' ').skip(1).map(String::from).collect();
+    let mut args: Vec<&str> = first.iter().map(|x| x.as_str()).collect();
+    args.extend(["--stop-after", "2", "--checkpoint-every", "1"]);
+    let o = chrono(&args);
+    assert!(!o.status.success() || !c.join("pretrain/meta/s1/checkpoint.safetensors").exists(), "stopped early");
+    assert!(c.join("pretrain/meta/s1/state").is_dir(), "a state was saved");
+    ok(chrono(&["experiment", "--config", s(&cfg), "--out", s(&c)]));
+    let log = std::fs::read_to_string(c.join("logs/pretrain__meta__s1.log")).unwrap();
+    assert!(log.contains("resuming"), "{log}");
+    assert_eq!(std::fs::read_to_string(c.join("tables.md")).unwrap(), tables, "resumed run == uninterrupted run");
+
     // The plan, and two shards that together cover it exactly once.
     let plan =
         String::from_utf8(chrono(&["experiment", "--config", s(&cfg), "--plan", "--out", s(&a)]).stdout).unwrap();

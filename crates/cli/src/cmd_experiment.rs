@@ -163,27 +163,39 @@ fn run_all(plan: &[Run], todo: &[usize], out: &Path, jobs: usize) -> Result<Vec<
     Ok(failed)
 }
 
-/// One run as a subprocess. A leftover directory of an interrupted run is removed first.
+/// One run as a subprocess. A run that was interrupted after saving a training state (a kill,
+/// Ctrl-C, a preempted shard) is continued with `--resume`; anything else left over is removed
+/// and the run starts again.
 fn run_one(exe: &Path, r: &Run, out: &Path) -> std::result::Result<(), PathBuf> {
     let dir = out.join(&r.id);
     let log = out.join("logs").join(format!("{}.log", r.id.replace('/', "__")));
+    let _ = std::fs::create_dir_all(log.parent().unwrap_or(out));
+    let _ = std::fs::create_dir_all(dir.parent().unwrap_or(out));
+    let spawn = |args: &[String]| -> bool {
+        let Ok(file) = std::fs::OpenOptions::new().create(true).append(true).open(&log) else { return false };
+        let Ok(err) = file.try_clone() else { return false };
+        Command::new(exe)
+            .args(args)
+            .env("RAYON_NUM_THREADS", "1")
+            .env("CANDLE_NUM_THREADS", "1")
+            .stdin(Stdio::null())
+            .stdout(file)
+            .stderr(err)
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    if dir.join("state").is_dir() && dir.join("config.toml").is_file() {
+        let resume = vec![r.args[0].clone(), "--resume".to_string(), dir.display().to_string()];
+        if spawn(&resume) {
+            return Ok(());
+        }
+    }
     if dir.exists() {
         let _ = std::fs::remove_dir_all(&dir);
     }
-    let _ = std::fs::create_dir_all(log.parent().unwrap_or(out));
-    let _ = std::fs::create_dir_all(dir.parent().unwrap_or(out));
-    let Ok(file) = std::fs::File::create(&log) else { return Err(log) };
-    let Ok(err) = file.try_clone() else { return Err(log) };
-    let status = Command::new(exe)
-        .args(&r.args)
-        .env("RAYON_NUM_THREADS", "1")
-        .env("CANDLE_NUM_THREADS", "1")
-        .stdin(Stdio::null())
-        .stdout(file)
-        .stderr(err)
-        .status();
-    match status {
-        Ok(s) if s.success() => Ok(()),
-        _ => Err(log),
+    if spawn(&r.args) {
+        Ok(())
+    } else {
+        Err(log)
     }
 }
