@@ -8,14 +8,14 @@ out=${2:-runs/ablate-finetune}
 mkdir -p "$out"
 declare -A variants=(
   [baseline]=""
-  [lr1e-3]="--set maddpg.actor_lr=1e-3 --set maddpg.critic_lr=1e-3"
+  [lr1e-3]="--set maddpg.actor-lr=1e-3 --set maddpg.critic-lr=1e-3"
   [keep-adam]="--set finetune.reset-optimizer=false"
   [warmup5000]="--set schedule.warmup=5000"
-  [noise0.05]="--set maddpg.noise.std_start=0.05 --set maddpg.noise.std_end=0.05"
-  [actor-lr1e-4]="--set maddpg.actor_lr=1e-4"
-  [lr3e-4]="--set maddpg.actor_lr=3e-4 --set maddpg.critic_lr=3e-4"
-  [lr1e-4]="--set maddpg.actor_lr=1e-4 --set maddpg.critic_lr=1e-4"
-  [actor1e-4-critic1e-3]="--set maddpg.actor_lr=1e-4 --set maddpg.critic_lr=1e-3"
+  [noise0.05]="--set maddpg.noise.std-start=0.05 --set maddpg.noise.std-end=0.05"
+  [actor-lr1e-4]="--set maddpg.actor-lr=1e-4"
+  [lr3e-4]="--set maddpg.actor-lr=3e-4 --set maddpg.critic-lr=3e-4"
+  [lr1e-4]="--set maddpg.actor-lr=1e-4 --set maddpg.critic-lr=1e-4"
+  [actor1e-4-critic1e-3]="--set maddpg.actor-lr=1e-4 --set maddpg.critic-lr=1e-3"
 )
 printf 'variant\tseed\tstart\tworst\tend\n'
 for v in baseline lr1e-3 keep-adam warmup5000 noise0.05 actor-lr1e-4 lr3e-4 lr1e-4 actor1e-4-critic1e-3; do

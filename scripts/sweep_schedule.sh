@@ -13,7 +13,7 @@ for setting in "1 256 1024" "2 256 1024" "4 256 1024" "4 64 1024" "4 256 256" "8
   for seed in 1 2 3; do
     d="$out/ue${every}_b${batch}_w${warm}_s${seed}"
     [ -f "$d/checkpoint.safetensors" ] || $bin train --config configs/maddpg.toml --episodes 400 --seed "$seed" \
-      --set schedule.update-every="$every" --set maddpg.batch_size="$batch" --set schedule.warmup="$warm" \
+      --set schedule.update-every="$every" --set maddpg.batch-size="$batch" --set schedule.warmup="$warm" \
       --set train.eval-every=50 --out "$d" >/dev/null 2>&1
     tail -1 "$d/train.csv" | awk -F, -v s="update-every=$every batch=$batch warmup=$warm" -v seed="$seed" \
       '{printf "%s\t%s\t%.2f\t%s\t%s\n", s, seed, $5, $3, $4}'

@@ -22,7 +22,7 @@ fn setup(name: &str) -> PathBuf {
 name = "tiny"
 seeds = 2
 test-tasks = [4, 5]
-set = ["pretrain.epochs=4", "pretrain.eval-every=2", "schedule.warmup=32", "maddpg.batch_size=16", "maddpg.hidden=8", "eval.episodes=3"]
+set = ["pretrain.epochs=4", "pretrain.eval-every=2", "schedule.warmup=32", "maddpg.batch-size=16", "maddpg.hidden=8", "eval.episodes=3"]
 finetune-set = ["finetune.episodes=4", "finetune.eval-every=2"]
 table-steps = [0, 50, 100]
 "#,

@@ -36,7 +36,7 @@ update-every = 5
 [eval]
 episodes = 5
 [maddpg]
-batch_size = 32
+batch-size = 32
 hidden = 16
 "#;
 
@@ -174,7 +174,7 @@ update-every = 5
 [eval]
 episodes = 3
 [maddpg]
-batch_size = 16
+batch-size = 16
 hidden = 8
 "#;
 

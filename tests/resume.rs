@@ -52,7 +52,7 @@ update-every = 5
 [eval]
 episodes = 3
 [maddpg]
-batch_size = 32
+batch-size = 32
 hidden = 16
 "#;
 
@@ -71,7 +71,7 @@ updates = 2
 [eval]
 episodes = 2
 [maddpg]
-batch_size = 16
+batch-size = 16
 hidden = 8
 "#;
 
@@ -276,7 +276,7 @@ fn a_numeric_fault_names_what_and_where_and_leaves_the_last_finite_state() {
         "--checkpoint-every",
         "0",
         "--set",
-        "maddpg.actor_lr=1e30",
+        "maddpg.actor-lr=1e30",
     ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
@@ -301,7 +301,7 @@ fn a_numeric_fault_names_what_and_where_and_leaves_the_last_finite_state() {
         "--checkpoint-every",
         "1",
         "--set",
-        "maddpg.actor_lr=1e30",
+        "maddpg.actor-lr=1e30",
     ]);
     assert_eq!(o.status.code(), Some(1));
     for f in ["learner-0.safetensors", "replay-0.bin"] {

@@ -11,7 +11,7 @@ use crate::noise::NoiseConfig;
 
 /// Hyper-parameters of MADDPG (paper section 3.3.1, eq. 8-10). A TOML `[maddpg]` table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
 pub struct MaddpgConfig {
     /// Units in each of the two hidden layers of every actor and critic. Default 64
     /// (paper section 4.3; openai/maddpg `--num-units 64`).
@@ -85,27 +85,27 @@ impl MaddpgConfig {
     pub fn validate(&self) -> Result<()> {
         check((1..=65_536).contains(&self.hidden), "maddpg.hidden", self.hidden, "must be in [1, 65536]")?;
         let pos = |x: f64| x.is_finite() && x > 0.0;
-        check(pos(self.actor_lr), "maddpg.actor_lr", self.actor_lr, "must be finite and > 0")?;
-        check(pos(self.critic_lr), "maddpg.critic_lr", self.critic_lr, "must be finite and > 0")?;
+        check(pos(self.actor_lr), "maddpg.actor-lr", self.actor_lr, "must be finite and > 0")?;
+        check(pos(self.critic_lr), "maddpg.critic-lr", self.critic_lr, "must be finite and > 0")?;
         check((0.0..1.0).contains(&self.gamma), "maddpg.gamma", self.gamma, "must be in [0, 1)")?;
         check(self.tau > 0.0 && self.tau <= 1.0, "maddpg.tau", self.tau, "must be in (0, 1]")?;
-        check(self.batch_size >= 1, "maddpg.batch_size", self.batch_size, "must be >= 1")?;
+        check(self.batch_size >= 1, "maddpg.batch-size", self.batch_size, "must be >= 1")?;
         check(
             self.max_grad_norm.is_finite() && self.max_grad_norm >= 0.0,
-            "maddpg.max_grad_norm",
+            "maddpg.max-grad-norm",
             self.max_grad_norm,
             "must be finite and >= 0 (0 disables clipping)",
         )?;
         check(
             self.action_reg.is_finite() && self.action_reg >= 0.0,
-            "maddpg.action_reg",
+            "maddpg.action-reg",
             self.action_reg,
             "must be finite and >= 0",
         )?;
-        check((0.0..1.0).contains(&self.adam_beta1), "maddpg.adam_beta1", self.adam_beta1, "must be in [0, 1)")?;
-        check((0.0..1.0).contains(&self.adam_beta2), "maddpg.adam_beta2", self.adam_beta2, "must be in [0, 1)")?;
-        check(pos(self.adam_eps), "maddpg.adam_eps", self.adam_eps, "must be finite and > 0")?;
-        check(self.replay_capacity >= 1, "maddpg.replay_capacity", self.replay_capacity, "must be >= 1")?;
+        check((0.0..1.0).contains(&self.adam_beta1), "maddpg.adam-beta1", self.adam_beta1, "must be in [0, 1)")?;
+        check((0.0..1.0).contains(&self.adam_beta2), "maddpg.adam-beta2", self.adam_beta2, "must be in [0, 1)")?;
+        check(pos(self.adam_eps), "maddpg.adam-eps", self.adam_eps, "must be finite and > 0")?;
+        check(self.replay_capacity >= 1, "maddpg.replay-capacity", self.replay_capacity, "must be >= 1")?;
         self.noise.validate()
     }
 
@@ -138,12 +138,12 @@ mod tests {
         let cases: Vec<(MaddpgConfig, &str)> = vec![
             (MaddpgConfig { hidden: 0, ..Default::default() }, "maddpg.hidden = 0"),
             (MaddpgConfig { tau: 0.0, ..Default::default() }, "maddpg.tau = 0"),
-            (MaddpgConfig { actor_lr: f64::NAN, ..Default::default() }, "maddpg.actor_lr = NaN"),
-            (MaddpgConfig { batch_size: 0, ..Default::default() }, "maddpg.batch_size = 0"),
-            (MaddpgConfig { max_grad_norm: -1.0, ..Default::default() }, "maddpg.max_grad_norm = -1"),
+            (MaddpgConfig { actor_lr: f64::NAN, ..Default::default() }, "maddpg.actor-lr = NaN"),
+            (MaddpgConfig { batch_size: 0, ..Default::default() }, "maddpg.batch-size = 0"),
+            (MaddpgConfig { max_grad_norm: -1.0, ..Default::default() }, "maddpg.max-grad-norm = -1"),
             (
                 MaddpgConfig { noise: NoiseConfig { std_start: -0.1, ..Default::default() }, ..Default::default() },
-                "maddpg.noise.std_start = -0.1",
+                "maddpg.noise.std-start = -0.1",
             ),
         ];
         for (cfg, prefix) in cases {
@@ -154,7 +154,7 @@ mod tests {
 
     #[test]
     fn toml_round_trip_and_unknown_fields_rejected() {
-        let cfg: MaddpgConfig = toml::from_str("gamma = 0.9\n[noise]\nstd_start = 0.3\n").unwrap();
+        let cfg: MaddpgConfig = toml::from_str("gamma = 0.9\n[noise]\nstd-start = 0.3\n").unwrap();
         assert_eq!(cfg.gamma, 0.9);
         assert_eq!(cfg.noise.std_start, 0.3);
         assert_eq!(cfg.hidden, 64);

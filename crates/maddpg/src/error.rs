@@ -8,7 +8,7 @@ pub enum Error {
     /// A configuration value outside its allowed range, e.g. `maddpg.gamma = 1.5: must be in [0, 1)`.
     #[error("{field} = {value}: {expected}")]
     InvalidConfig {
-        /// Dotted path of the field, e.g. `maddpg.noise.std_start`.
+        /// Dotted path of the field, e.g. `maddpg.noise.std-start`.
         field: &'static str,
         /// The rejected value, as written.
         value: String,

@@ -14,7 +14,7 @@ use crate::error::Result;
 
 /// Schedule of the exploration noise. A TOML `[maddpg.noise]` table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+#[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
 pub struct NoiseConfig {
     /// Standard deviation at env step 0, in action units (actions live in [-1, 1]). Default 0.1
     /// (the usual Gaussian exploration of PyTorch MADDPG/DDPG ports; openai/maddpg has none).
@@ -37,13 +37,13 @@ impl NoiseConfig {
     pub fn validate(&self) -> Result<()> {
         check(
             self.std_start.is_finite() && self.std_start >= 0.0,
-            "maddpg.noise.std_start",
+            "maddpg.noise.std-start",
             self.std_start,
             "must be finite and >= 0",
         )?;
         check(
             self.std_end.is_finite() && self.std_end >= 0.0,
-            "maddpg.noise.std_end",
+            "maddpg.noise.std-end",
             self.std_end,
             "must be finite and >= 0",
         )
