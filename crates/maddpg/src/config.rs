@@ -17,8 +17,10 @@ pub struct MaddpgConfig {
     /// (paper section 4.3; openai/maddpg `--num-units 64`).
     pub hidden: usize,
     /// Adam learning rate of the actors (dimensionless step size). Default 1e-2 (openai/maddpg `--lr`).
+    #[serde(alias = "actor_lr")]
     pub actor_lr: f64,
     /// Adam learning rate of the critics. Default 1e-2 (openai/maddpg `--lr`).
+    #[serde(alias = "critic_lr")]
     pub critic_lr: f64,
     /// Discount factor per env step, in [0, 1). Default 0.95 (openai/maddpg `--gamma`).
     pub gamma: f64,
@@ -27,22 +29,29 @@ pub struct MaddpgConfig {
     pub tau: f64,
     /// Transitions per gradient update (sampled uniformly with replacement). Default 256
     /// (openai/maddpg uses 1024; 256 is the default).
+    #[serde(alias = "batch_size")]
     pub batch_size: usize,
     /// Gradient clipping: each parameter tensor of each agent is rescaled to at most this L2
     /// norm (`tf.clip_by_norm` per variable, as openai/maddpg's `minimize_and_clip`). 0 disables.
     /// Default 0.5 (openai/maddpg `grad_norm_clipping=0.5`).
+    #[serde(alias = "max_grad_norm")]
     pub max_grad_norm: f64,
     /// Weight of the action regulariser `mean(pre_tanh^2)` in the actor loss. Default 1e-3
     /// (openai/maddpg `p_reg * 1e-3`).
+    #[serde(alias = "action_reg")]
     pub action_reg: f64,
     /// Adam first-moment decay. Default 0.9 (PyTorch/TensorFlow default).
+    #[serde(alias = "adam_beta1")]
     pub adam_beta1: f64,
     /// Adam second-moment decay. Default 0.999 (PyTorch/TensorFlow default).
+    #[serde(alias = "adam_beta2")]
     pub adam_beta2: f64,
     /// Adam epsilon, added to `sqrt(v_hat)` (PyTorch form). Default 1e-8.
+    #[serde(alias = "adam_eps")]
     pub adam_eps: f64,
     /// Replay buffer capacity in joint transitions (ring buffer, grows lazily). Default 1_000_000
     /// (openai/maddpg `ReplayBuffer(1e6)`).
+    #[serde(alias = "replay_capacity")]
     pub replay_capacity: usize,
     /// Exploration noise on the actions while collecting experience.
     pub noise: NoiseConfig,
@@ -161,6 +170,9 @@ mod tests {
         let text = toml::to_string(&cfg).unwrap();
         let back: MaddpgConfig = toml::from_str(&text).unwrap();
         assert_eq!(back, cfg);
+        // Run directories written before the keys became kebab-case stay loadable.
+        let old: MaddpgConfig = toml::from_str("batch_size = 64\n[noise]\nstd_start = 0.2\n").unwrap();
+        assert_eq!((old.batch_size, old.noise.std_start), (64, 0.2));
         let err = toml::from_str::<MaddpgConfig>("gama = 0.9\n").unwrap_err();
         assert!(err.to_string().contains("gama"), "{err}");
     }

@@ -18,11 +18,14 @@ use crate::error::Result;
 pub struct NoiseConfig {
     /// Standard deviation at env step 0, in action units (actions live in [-1, 1]). Default 0.1
     /// (the usual Gaussian exploration of PyTorch MADDPG/DDPG ports; openai/maddpg has none).
+    #[serde(alias = "std_start")]
     pub std_start: f64,
     /// Standard deviation after `decay_steps` env steps, in action units. Default 0.1 (constant).
+    #[serde(alias = "std_end")]
     pub std_end: f64,
     /// Env steps (counted over the whole run) of the linear decay from `std_start` to
     /// `std_end`. Default 0 (no decay: `std_end` from the first step).
+    #[serde(alias = "decay_steps")]
     pub decay_steps: u64,
 }
 
