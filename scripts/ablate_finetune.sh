@@ -16,9 +16,13 @@ declare -A variants=(
   [lr3e-4]="--set maddpg.actor-lr=3e-4 --set maddpg.critic-lr=3e-4"
   [lr1e-4]="--set maddpg.actor-lr=1e-4 --set maddpg.critic-lr=1e-4"
   [actor1e-4-critic1e-3]="--set maddpg.actor-lr=1e-4 --set maddpg.critic-lr=1e-3"
+  [critic-warmup2500]="--set schedule.actor-delay=2500"
+  [critic-warmup5000]="--set schedule.actor-delay=5000"
+  [critic-warmup2500-lr3e-4]="--set schedule.actor-delay=2500 --set maddpg.actor-lr=3e-4 --set maddpg.critic-lr=3e-4"
+  [critic-warmup5000-lr1e-3]="--set schedule.actor-delay=5000 --set maddpg.actor-lr=1e-3 --set maddpg.critic-lr=1e-3"
 )
 printf 'variant\tseed\tstart\tworst\tend\n'
-for v in baseline lr1e-3 keep-adam warmup5000 noise0.05 actor-lr1e-4 lr3e-4 lr1e-4 actor1e-4-critic1e-3; do
+for v in ${VARIANTS:-baseline lr1e-3 keep-adam warmup5000 noise0.05 actor-lr1e-4 lr3e-4 lr1e-4 actor1e-4-critic1e-3 critic-warmup2500 critic-warmup5000 critic-warmup2500-lr3e-4 critic-warmup5000-lr1e-3}; do
   for s in 1 2 3 4 5; do
     d="$out/$v/s$s"
     [ -f "$d/checkpoint.safetensors" ] || { rm -rf "$d"; $bin eval --task 3 --checkpoint runs/paper/pretrain/meta/s$s/checkpoint.safetensors \

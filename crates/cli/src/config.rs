@@ -201,7 +201,11 @@ fn apply_set(table: &mut toml::Table, set: &str) -> Result<()> {
         let entry = t.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
         t = entry.as_table_mut().ok_or_else(|| Usage(format!("--set {set}: {p} is not a table")))?;
     }
-    t.insert(parts[parts.len() - 1].to_string(), value);
+    let last = parts[parts.len() - 1];
+    // A run directory from before the kebab-case keys may spell this key with underscores.
+    t.remove(&last.replace('-', "_"));
+    t.remove(&last.replace('_', "-"));
+    t.insert(last.to_string(), value);
     Ok(())
 }
 
@@ -276,6 +280,9 @@ mod tests {
         assert!(parse("x.toml", "", &["env.beta=-3".into()]).is_err());
         assert!(parse("x.toml", "", &["env.nope=1".into()]).unwrap_err().to_string().contains("nope"));
         assert!(parse("x.toml", "", &["novalue".into()]).is_err());
+        // --set over an old snake_case key replaces it instead of duplicating it.
+        let r = parse("x.toml", "[maddpg]\nactor_lr = 0.01\n", &["maddpg.actor-lr=0.001".into()]).unwrap();
+        assert_eq!(r.cfg.maddpg.actor_lr, 0.001);
         let e = parse("x.toml", "", &["run.seed=18446744073709551615".into()]).unwrap_err().to_string();
         assert!(e.contains("run.seed = 18446744073709551615: must be at most 9223372036854775807"), "{e}");
     }

@@ -43,6 +43,8 @@ pub struct Maddpg {
     updates: u64,
     grads: Vec<f32>,
     next_x: Vec<f32>,
+    /// While true the actors' learning rate is 0 (a critic-only warm-up); not saved.
+    actor_frozen: bool,
 }
 
 /// Copy a (contiguous after `contiguous()`) f32 CPU tensor into `dst`.
@@ -116,8 +118,18 @@ impl Maddpg {
         if adam.m.len() != len || adam.v.len() != len {
             return Err(Error::Length { what: "Adam moments", expected: len, got: adam.m.len().min(adam.v.len()) });
         }
-        Ok(Self { cfg, layout, online, target, adam, updates: 0, grads: vec![0.0; len], next_x: Vec::new() }
-            .with_updates(updates))
+        Ok(Self {
+            cfg,
+            layout,
+            online,
+            target,
+            adam,
+            updates: 0,
+            grads: vec![0.0; len],
+            next_x: Vec::new(),
+            actor_frozen: false,
+        }
+        .with_updates(updates))
     }
 
     fn with_updates(mut self, updates: u64) -> Self {
@@ -170,6 +182,11 @@ impl Maddpg {
     /// Target parameters, same layout as [`Maddpg::params`].
     pub fn target_params(&self) -> &[f32] {
         &self.target
+    }
+    /// Freeze (true) or release the actors: frozen, an update moves only the critics (the
+    /// actors' Adam step has learning rate 0). For a critic-only warm-up when fine-tuning.
+    pub fn set_actor_frozen(&mut self, frozen: bool) {
+        self.actor_frozen = frozen;
     }
     /// Mutable view of [`Maddpg::target_params`] (Reptile moves target networks like weights).
     pub fn target_params_mut(&mut self) -> &mut [f32] {
@@ -302,7 +319,8 @@ impl Maddpg {
         self.check_batch(batch)?;
         let (critic_loss, q_mean) = self.critic_grads(batch)?;
         let t = self.adam.step + 1;
-        let (h_critic, h_actor) = (self.hyper(self.cfg.critic_lr), self.hyper(self.cfg.actor_lr));
+        let (h_critic, h_actor) =
+            (self.hyper(self.cfg.critic_lr), self.hyper(if self.actor_frozen { 0.0 } else { self.cfg.actor_lr }));
         let n_specs = self.layout.specs.len();
         self.adam.step_tensors(
             &self.layout,

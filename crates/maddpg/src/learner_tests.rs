@@ -355,3 +355,18 @@ fn non_finite_reward_stops_the_update_naming_the_loss() {
     assert_eq!(err, "non-finite critic loss at update 0 (agent 1)");
     assert!(m.update(&random_batch(3, D, 4, 0)).is_err(), "wrong N is an error");
 }
+
+#[test]
+fn a_frozen_actor_does_not_move_while_the_critic_learns() {
+    let mut m = learner(3);
+    let b = random_batch(m.n_agents(), m.obs_dim(), 32, 4);
+    let actor_len = m.layout().actor_len;
+    let before = m.params().to_vec();
+    m.set_actor_frozen(true);
+    m.update(&b).unwrap();
+    assert_eq!(&m.params()[..actor_len], &before[..actor_len], "actor weights moved while frozen");
+    assert_ne!(&m.params()[actor_len..], &before[actor_len..], "the critic did not learn");
+    m.set_actor_frozen(false);
+    m.update(&b).unwrap();
+    assert_ne!(&m.params()[..actor_len], &before[..actor_len], "released, the actor learns again");
+}

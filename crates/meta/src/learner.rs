@@ -22,11 +22,15 @@ pub struct Schedule {
     pub update_every: usize,
     /// Gradient updates (of all agents) per update round. Default 1.
     pub updates: usize,
+    /// Env steps of this learner during which only the critics learn (the actors' learning rate
+    /// is 0): a critic-only warm-up, so a pre-trained actor is not pushed around by a critic that
+    /// has not yet seen the new task. Default 0.
+    pub actor_delay: u64,
 }
 
 impl Default for Schedule {
     fn default() -> Self {
-        Schedule { warmup: 1024, update_every: 4, updates: 1 }
+        Schedule { warmup: 1024, update_every: 4, updates: 1, actor_delay: 0 }
     }
 }
 
@@ -96,6 +100,7 @@ impl Collect<'_> {
         *self.env_steps += 1;
         let s = self.schedule;
         if self.replay.len() >= s.warmup && *self.env_steps % s.update_every as u64 == 0 && s.updates > 0 {
+            self.maddpg.set_actor_frozen(*self.env_steps <= s.actor_delay);
             for _ in 0..s.updates {
                 self.replay.sample_into(self.batch, self.replay_rng)?;
                 let stats = match self.maddpg.update(self.batch) {
