@@ -58,12 +58,21 @@ fn tiny_experiment_end_to_end_resume_and_shards() {
     let svg = std::fs::read_to_string(a.join("fig6-task4.svg")).unwrap();
     assert!(svg.contains("META") && svg.contains("RANDOM"), "legend");
 
+    // The experiment runs from its own copies of the configs, so editing them later changes nothing.
+    assert_eq!(std::fs::read(a.join("configs/meta.toml")).unwrap(), std::fs::read(d.join("meta.toml")).unwrap());
+    let plan =
+        String::from_utf8(chrono(&["experiment", "--config", s(&cfg), "--plan", "--out", s(&a)]).stdout).unwrap();
+    assert!(plan.contains(&format!("--config {}", s(&a.join("configs/meta.toml")))), "{plan}");
+    let original = std::fs::read(d.join("meta.toml")).unwrap();
+    std::fs::write(d.join("meta.toml"), "[env]\nbetta = 1\n").unwrap();
+
     // Running a finished experiment again does no work and leaves the runs as they were.
     let ck = a.join("pretrain/meta/s1/checkpoint.safetensors");
     let before = std::fs::metadata(&ck).unwrap().modified().unwrap();
     let err = ok(chrono(&["experiment", "--config", s(&cfg), "--out", s(&a)]));
     assert!(err.contains("16 already finished, 0 to do"), "{err}");
     assert_eq!(std::fs::metadata(&ck).unwrap().modified().unwrap(), before);
+    std::fs::write(d.join("meta.toml"), original).unwrap();
 
     // An interrupted run (directory without its checkpoint) is redone, and only it.
     let cut = a.join("finetune/dr/task5/s2");

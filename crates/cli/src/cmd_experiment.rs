@@ -47,6 +47,7 @@ pub fn run(a: Args) -> Result<()> {
         cfg.seeds = s;
     }
     let out = a.out.clone().unwrap_or_else(|| Path::new(crate::rundir::RUNS).join(&cfg.name));
+    snapshot_configs(&mut cfg, &out, !a.plan)?;
     let plan = experiment::plan(&cfg, &out);
     let shard = experiment::shard(a.shard.as_deref())?;
     let mine = experiment::shard_indices(&plan, shard);
@@ -84,6 +85,36 @@ pub fn run(a: Args) -> Result<()> {
         eprintln!("report: {}", written.join(", "));
     } else {
         eprintln!("this shard is done; when all shards are, run: chrono report {}", out.display());
+    }
+    Ok(())
+}
+
+/// Copy the META and DR configs into `OUT/configs/` the first time, and run from the copies, so
+/// that editing `configs/*.toml` while an experiment runs (or before it is resumed) cannot change
+/// its later runs. A copy that differs from the current file is kept, with a warning. With
+/// `create = false` (`--plan`) nothing is written; existing copies are still used.
+fn snapshot_configs(cfg: &mut experiment::ExperimentConfig, out: &Path, create: bool) -> Result<()> {
+    let dir = out.join("configs");
+    if create {
+        std::fs::create_dir_all(&dir).with_context(|| format!("--out {}: cannot create", dir.display()))?;
+    }
+    for (name, path) in [("meta.toml", &mut cfg.meta), ("dr.toml", &mut cfg.dr)] {
+        let copy = dir.join(name);
+        if !create && !copy.is_file() {
+            continue;
+        }
+        let current = std::fs::read(&*path).with_context(|| format!("{}: read", path.display()))?;
+        match std::fs::read(&copy) {
+            Ok(kept) if kept != current => eprintln!(
+                "note: {} differs from {}; this experiment keeps using its copy",
+                path.display(),
+                copy.display()
+            ),
+            Ok(_) => {}
+            Err(_) if create => crate::atomic::write(&copy, &current, "experiment directory")?,
+            Err(_) => {}
+        }
+        *path = copy;
     }
     Ok(())
 }
