@@ -173,10 +173,7 @@ fn eval_csv(dir: &Path) -> Option<(PathBuf, usize)> {
 
 /// `chrono eval --resume DIR`.
 fn resume(dir: &Path, a: &Args) -> Result<()> {
-    let cfg_path = dir.join("config.toml");
-    if !cfg_path.is_file() {
-        return Err(Usage(format!("--resume {}: not a run directory (no config.toml)", dir.display())).into());
-    }
+    let cfg_path = rundir::run_config(dir)?;
     let Some((csv_path, task)) = eval_csv(dir) else {
         let hint = if dir.join("train.csv").is_file() {
             "a training run: use chrono train --resume"
@@ -185,8 +182,7 @@ fn resume(dir: &Path, a: &Args) -> Result<()> {
         };
         return Err(Usage(format!("--resume {}: {hint}", dir.display())).into());
     };
-    if dir.join(CHECKPOINT).is_file() {
-        println!("{}: the run is finished ({CHECKPOINT} exists); nothing to resume", dir.display());
+    if rundir::finished(dir) {
         return Ok(());
     }
     let r = config::load(&cfg_path, &[])?;

@@ -208,10 +208,7 @@ impl Parts {
 
 /// `chrono train --resume DIR`.
 fn resume(dir: &Path, a: &Args) -> Result<()> {
-    let cfg_path = dir.join("config.toml");
-    if !cfg_path.is_file() {
-        return Err(Usage(format!("--resume {}: not a run directory (no config.toml)", dir.display())).into());
-    }
+    let cfg_path = rundir::run_config(dir)?;
     if !dir.join("train.csv").is_file() {
         let fine_tuning = std::fs::read_dir(dir)
             .into_iter()
@@ -225,8 +222,7 @@ fn resume(dir: &Path, a: &Args) -> Result<()> {
         };
         return Err(Usage(format!("--resume {}: {hint}", dir.display())).into());
     }
-    if dir.join(CHECKPOINT).is_file() {
-        println!("{}: the run is finished ({CHECKPOINT} exists); nothing to resume", dir.display());
+    if rundir::finished(dir) {
         return Ok(());
     }
     let r = config::load(&cfg_path, &[])?;

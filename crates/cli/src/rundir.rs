@@ -67,6 +67,24 @@ pub fn create(out: Option<&Path>, name: &str, seed: u64, config_toml: &str) -> R
     Ok(dir)
 }
 
+/// The resolved config of the run in `dir` (`--resume DIR`), or a usage error when `dir` holds no run.
+pub fn run_config(dir: &Path) -> Result<PathBuf> {
+    let cfg = dir.join("config.toml");
+    if !cfg.is_file() {
+        return Err(Usage(format!("--resume {}: not a run directory (no config.toml)", dir.display())).into());
+    }
+    Ok(cfg)
+}
+
+/// True (after saying so) when the run in `dir` finished: its final checkpoint exists.
+pub fn finished(dir: &Path) -> bool {
+    let done = dir.join(crate::cmd_train::CHECKPOINT).is_file();
+    if done {
+        println!("{}: the run is finished ({} exists); nothing to resume", dir.display(), crate::cmd_train::CHECKPOINT);
+    }
+    done
+}
+
 /// A CSV file written row by row; each row goes out in one `write` and is flushed, so a kill
 /// leaves whole rows only.
 #[derive(Debug)]

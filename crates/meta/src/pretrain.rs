@@ -193,11 +193,7 @@ pub fn pretrain_from(
                 wall_s: wall0 + start.elapsed().as_secs_f64(),
                 eval: s,
             };
-            let flow = match reporter {
-                Some(rep) => rep.row(&row)?,
-                None => Flow::Continue,
-            };
-            Ok((row, flow))
+            crate::train::emit(row, reporter)
         };
     // A resumed run's row for its last epoch is already out: recompute it only to return it.
     let (mut last, mut flow) = if state.done == 0 {

@@ -45,6 +45,15 @@ pub trait Reporter {
     }
 }
 
+/// Hand `row` to the reporter (a resumed run passes none for the row it already wrote).
+pub(crate) fn emit(row: EvalRow, reporter: Option<&mut dyn Reporter>) -> Result<(EvalRow, Flow)> {
+    let flow = match reporter {
+        Some(rep) => rep.row(&row)?,
+        None => Flow::Continue,
+    };
+    Ok((row, flow))
+}
+
 /// How long and how often. A TOML `[train]` table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
@@ -134,11 +143,7 @@ pub fn train_from(
             wall_s: wall0 + start.elapsed().as_secs_f64(),
             eval: s,
         };
-        let flow = match reporter {
-            Some(rep) => rep.row(&r)?,
-            None => Flow::Continue,
-        };
-        Ok((r, flow))
+        emit(r, reporter)
     };
     let (mut last, mut flow) = if state.done == 0 {
         row(&state.slots[0].learner, env, Some(reporter))?
