@@ -41,6 +41,16 @@ fn seed_csvs(dir: &Path, file: &str) -> Result<Vec<PathBuf>> {
     Ok(seeds.into_iter().map(|(_, p)| p).collect())
 }
 
+/// `dir/<stem>.svg` and `dir/<stem>.png`, each recorded with `put`.
+fn plot_both(series: &[Series], spec: &PlotSpec, dir: &Path, stem: &str, put: &mut impl FnMut(&str)) -> Result<()> {
+    for ext in ["svg", "png"] {
+        let f = format!("{stem}.{ext}");
+        chrono_report::plot_curves(series, spec, dir.join(&f))?;
+        put(&f);
+    }
+    Ok(())
+}
+
 const METHODS: [(&str, &str); 3] = [("meta", "META"), ("dr", "DR"), ("random", "RANDOM")];
 
 /// Write `tables.md`, `fig5-pretraining.{svg,png}` and `fig6-task<T>.{svg,png}` into `dir`.
@@ -65,15 +75,8 @@ pub fn report(dir: &Path) -> Result<Vec<String>> {
         series.push(Series::from_band(format!("{label} ({} seeds)", paths.len()), &band, XAxis::First));
     }
     if !series.is_empty() {
-        for ext in ["svg", "png"] {
-            let f = format!("fig5-pretraining.{ext}");
-            chrono_report::plot_curves(
-                &series,
-                &PlotSpec::pre_training(format!("{}: pre-training (training tasks)", cfg.name)),
-                dir.join(&f),
-            )?;
-            put(&f);
-        }
+        let spec = PlotSpec::pre_training(format!("{}: pre-training (training tasks)", cfg.name));
+        plot_both(&series, &spec, dir, "fig5-pretraining", &mut put)?;
     }
 
     // Figure 6 and Tables 1-2: fine-tuning per test task.
@@ -109,15 +112,8 @@ pub fn report(dir: &Path) -> Result<Vec<String>> {
                 ))
             })
             .collect::<chrono_report::Result<Vec<_>>>()?;
-        for ext in ["svg", "png"] {
-            let f = format!("fig6-task{t}.{ext}");
-            chrono_report::plot_curves(
-                &series,
-                &PlotSpec::fine_tuning(format!("{}: fine-tuning on task {t}", cfg.name)),
-                dir.join(&f),
-            )?;
-            put(&f);
-        }
+        let spec = PlotSpec::fine_tuning(format!("{}: fine-tuning on task {t}", cfg.name));
+        plot_both(&series, &spec, dir, &format!("fig6-task{t}"), &mut put)?;
         tasks.push(TaskRuns { task: t, methods, references });
     }
     if tasks.is_empty() {
