@@ -45,6 +45,9 @@ pub struct Maddpg {
     next_x: Vec<f32>,
     /// While true the actors' learning rate is 0 (a critic-only warm-up); not saved.
     actor_frozen: bool,
+    /// Factor on both learning rates (a learning-rate schedule sets it before each update
+    /// round); not saved. 1 unless set.
+    lr_scale: f64,
 }
 
 /// Copy a (contiguous after `contiguous()`) f32 CPU tensor into `dst`.
@@ -128,6 +131,7 @@ impl Maddpg {
             grads: vec![0.0; len],
             next_x: Vec::new(),
             actor_frozen: false,
+            lr_scale: 1.0,
         }
         .with_updates(updates))
     }
@@ -187,6 +191,11 @@ impl Maddpg {
     /// actors' Adam step has learning rate 0). For a critic-only warm-up when fine-tuning.
     pub fn set_actor_frozen(&mut self, frozen: bool) {
         self.actor_frozen = frozen;
+    }
+    /// Scale both learning rates by `scale` (in [0, 1] for a decay) from the next update on.
+    /// For a learning-rate schedule; the configured rates are unchanged.
+    pub fn set_lr_scale(&mut self, scale: f64) {
+        self.lr_scale = scale;
     }
     /// Mutable view of [`Maddpg::target_params`] (Reptile moves target networks like weights).
     pub fn target_params_mut(&mut self) -> &mut [f32] {
@@ -349,7 +358,7 @@ impl Maddpg {
 
     fn hyper(&self, lr: f64) -> AdamHyper {
         AdamHyper {
-            lr,
+            lr: lr * self.lr_scale,
             beta1: self.cfg.adam_beta1,
             beta2: self.cfg.adam_beta2,
             eps: self.cfg.adam_eps,

@@ -370,3 +370,23 @@ fn a_frozen_actor_does_not_move_while_the_critic_learns() {
     m.update(&b).unwrap();
     assert_ne!(&m.params()[..actor_len], &before[..actor_len], "released, the actor learns again");
 }
+
+#[test]
+fn lr_scale_zero_freezes_everything_and_one_is_the_configured_rate() {
+    let b = random_batch(N, D, 32, 5);
+    let mut m = learner(3);
+    let before = m.params().to_vec();
+    m.set_lr_scale(0.0);
+    m.update(&b).unwrap();
+    assert_eq!(m.params(), &before[..], "lr scale 0 moved the weights");
+    // Scale 1 is bit for bit the unscaled learner; scale 0.5 is a different, smaller step.
+    let (mut a, mut c, mut h) = (learner(3), learner(3), learner(3));
+    c.set_lr_scale(1.0);
+    h.set_lr_scale(0.5);
+    a.update(&b).unwrap();
+    c.update(&b).unwrap();
+    h.update(&b).unwrap();
+    assert_eq!(a.params(), c.params());
+    let step = |m: &Maddpg| m.params().iter().zip(&before).map(|(x, y)| (x - y).abs() as f64).sum::<f64>();
+    assert!(step(&h) > 0.0 && step(&h) < step(&a), "half rate: {} vs {}", step(&h), step(&a));
+}

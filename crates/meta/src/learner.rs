@@ -26,11 +26,33 @@ pub struct Schedule {
     /// is 0): a critic-only warm-up, so a pre-trained actor is not pushed around by a critic that
     /// has not yet seen the new task. Default 0.
     pub actor_delay: u64,
+    /// Env steps of this learner over which both learning rates fall linearly from their
+    /// configured values to `lr-end` times them (then stay there). 0 = constant rates. Default 0.
+    /// An annealed step lets fine-tuning settle instead of hovering at the noise floor of a
+    /// constant rate (Reptile's pre-training anneals its meta step to 0 for the same reason).
+    pub lr_decay: u64,
+    /// Factor on the learning rates at the end of `lr-decay`, in [0, 1]. Default 0.
+    pub lr_end: f64,
+    /// What each agent's critic learns: `own` = its own reward R_i (the paper, eq. 5 and 8),
+    /// `team` = the team reward sum_j R_j for every agent (the quantity the evaluation reports;
+    /// MPE's cooperative scenarios share one reward the same way). Default own.
+    pub reward: LearnReward,
+}
+
+/// The reward an agent learns from. See [`Schedule::reward`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum LearnReward {
+    /// The agent's own reward (the paper).
+    #[default]
+    Own,
+    /// The sum of all agents' rewards, for every agent.
+    Team,
 }
 
 impl Default for Schedule {
     fn default() -> Self {
-        Schedule { warmup: 1024, update_every: 4, updates: 1, actor_delay: 0 }
+        Schedule { warmup: 1024, update_every: 4, updates: 1, actor_delay: 0, lr_decay: 0, lr_end: 0.0, reward: LearnReward::Own }
     }
 }
 
@@ -39,7 +61,17 @@ impl Schedule {
     pub fn validate(&self) -> Result<()> {
         check(self.warmup >= 1, "schedule.warmup", self.warmup, "must be at least 1")?;
         check(self.update_every >= 1, "schedule.update-every", self.update_every, "must be at least 1")?;
-        check(self.updates <= 10_000, "schedule.updates", self.updates, "must be between 0 and 10000")
+        check(self.updates <= 10_000, "schedule.updates", self.updates, "must be between 0 and 10000")?;
+        check((0.0..=1.0).contains(&self.lr_end), "schedule.lr-end", self.lr_end, "must be between 0 and 1")
+    }
+
+    /// The factor on the learning rates after `env_steps` env steps of the learner.
+    pub fn lr_scale(&self, env_steps: u64) -> f64 {
+        if self.lr_decay == 0 {
+            return 1.0;
+        }
+        let frac = (env_steps as f64 / self.lr_decay as f64).min(1.0);
+        1.0 + (self.lr_end - 1.0) * frac
     }
 }
 
@@ -93,14 +125,20 @@ impl Collect<'_> {
         for (a, &b) in self.actions.iter_mut().zip(t.actions) {
             *a = b as f32;
         }
-        for (r, &b) in self.rewards.iter_mut().zip(t.rewards) {
-            *r = b as f32;
+        match self.schedule.reward {
+            LearnReward::Own => {
+                for (r, &b) in self.rewards.iter_mut().zip(t.rewards) {
+                    *r = b as f32;
+                }
+            }
+            LearnReward::Team => self.rewards.fill(t.rewards.iter().sum::<f64>() as f32),
         }
         self.replay.push(t.obs, &self.actions, &self.rewards, t.next_obs)?;
         *self.env_steps += 1;
         let s = self.schedule;
         if self.replay.len() >= s.warmup && *self.env_steps % s.update_every as u64 == 0 && s.updates > 0 {
             self.maddpg.set_actor_frozen(*self.env_steps <= s.actor_delay);
+            self.maddpg.set_lr_scale(s.lr_scale(*self.env_steps));
             for _ in 0..s.updates {
                 self.replay.sample_into(self.batch, self.replay_rng)?;
                 let stats = match self.maddpg.update(self.batch) {
@@ -222,4 +260,21 @@ pub fn weight_name(layout: &chrono_maddpg::ParamLayout, k: usize) -> String {
         }
     }
     format!("weight {k}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_learning_rate_decays_linearly_then_stays() {
+        let s = Schedule { lr_decay: 100, lr_end: 0.2, ..Schedule::default() };
+        assert_eq!(s.lr_scale(0), 1.0);
+        assert!((s.lr_scale(50) - 0.6).abs() < 1e-12);
+        assert!((s.lr_scale(100) - 0.2).abs() < 1e-12);
+        assert!((s.lr_scale(10_000) - 0.2).abs() < 1e-12);
+        assert_eq!(Schedule::default().lr_scale(123), 1.0, "no decay by default");
+        let bad = Schedule { lr_end: 1.5, ..Schedule::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("schedule.lr-end"));
+    }
 }

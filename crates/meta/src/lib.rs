@@ -11,7 +11,7 @@ pub mod train;
 
 pub use error::{Error, Result};
 pub use evaluate::{evaluate, EvalConfig};
-pub use learner::{Learner, Schedule};
+pub use learner::{LearnReward, Learner, Schedule};
 pub use state::{Base, RngPos, Slot, TrainState};
 pub use stats::{summarize, Summary};
 pub use streams::{stream, Rngs, Stream};
