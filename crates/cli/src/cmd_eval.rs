@@ -131,7 +131,8 @@ pub fn run(a: Args) -> Result<()> {
         } else {
             e
         }
-    })?;
+    })?
+    .for_finetuning();
     let seed = r.cfg.run.seed.expect("seed set above");
     let n = r.cfg.env.agents;
     let mut env = r.env.init(r.task)?;
@@ -185,7 +186,7 @@ fn resume(dir: &Path, a: &Args) -> Result<()> {
     if rundir::finished(dir) {
         return Ok(());
     }
-    let r = config::load(&cfg_path, &[])?;
+    let r = config::load(&cfg_path, &[])?.for_finetuning();
     if r.cfg.tasks.task != Some(task) {
         return Err(Usage(format!(
             "--resume {}: {} is for task {task}, its config.toml for task {}",

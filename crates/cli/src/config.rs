@@ -209,6 +209,18 @@ fn apply_set(table: &mut toml::Table, set: &str) -> Result<()> {
     Ok(())
 }
 
+impl Resolved {
+    /// The config as `chrono eval` fine-tunes with it: `[finetune]`'s fine-tuning-only values
+    /// (learning rates, their decay, noise, warm-up) put into `[maddpg]` and `[schedule]`.
+    /// Idempotent, so a fine-tuning run directory's config.toml (written after this) resumes
+    /// with the same values.
+    pub fn for_finetuning(mut self) -> Self {
+        let c = &mut self.cfg;
+        c.finetune.apply(&mut c.maddpg, &mut c.schedule);
+        self
+    }
+}
+
 fn resolve(name: &str, cfg: Config) -> Result<Resolved> {
     let bad = |e: &dyn std::fmt::Display, section: &str| -> anyhow::Error {
         let msg = e.to_string();

@@ -1,9 +1,11 @@
 //! Meta-testing: fine-tune a pre-trained (or random) MADDPG on one unseen task, evaluating on that
 //! task every few episodes. It is single-task training ([`crate::train`]) started from the
-//! pre-trained weights with a fresh replay buffer.
+//! pre-trained weights with a fresh replay buffer. `[finetune]` may also give the learner its
+//! own learning rates, learning-rate decay, noise and warm-up for fine-tuning only (issue 7:
+//! the pre-training values move a converged policy too far; docs/REPRODUCTION.md).
 
 use chrono_env::{Env, Task};
-use chrono_maddpg::Maddpg;
+use chrono_maddpg::{Maddpg, MaddpgConfig};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{check, Result};
@@ -29,6 +31,28 @@ pub struct FinetuneConfig {
     /// Episodes between saved training states (`chrono eval --resume`); 0 = none but the first
     /// and the one written when stopped. Default 100.
     pub checkpoint_every: u64,
+    /// Fine-tuning only: the actors' learning rate (else `maddpg.actor-lr`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub actor_lr: Option<f64>,
+    /// Fine-tuning only: the critics' learning rate (else `maddpg.critic-lr`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub critic_lr: Option<f64>,
+    /// Fine-tuning only: `schedule.lr-decay`, env steps of linear learning-rate decay.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lr_decay: Option<u64>,
+    /// Fine-tuning only: `schedule.lr-end`, the factor on the rates at the end of the decay.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lr_end: Option<f64>,
+    /// Fine-tuning only: a constant exploration noise standard deviation, in action units
+    /// (else `[maddpg.noise]`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub noise_std: Option<f64>,
+    /// Fine-tuning only: `schedule.warmup`, transitions before the first update.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub warmup: Option<usize>,
+    /// Fine-tuning only: `schedule.actor-delay`, env steps of critic-only warm-up.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub actor_delay: Option<u64>,
 }
 
 impl Default for FinetuneConfig {
@@ -39,6 +63,13 @@ impl Default for FinetuneConfig {
             reset_optimizer: true,
             sync_targets: false,
             checkpoint_every: 100,
+            actor_lr: None,
+            critic_lr: None,
+            lr_decay: None,
+            lr_end: None,
+            noise_std: None,
+            warmup: None,
+            actor_delay: None,
         }
     }
 }
@@ -47,8 +78,48 @@ impl FinetuneConfig {
     /// Check the values.
     pub fn validate(&self) -> Result<()> {
         check(self.episodes >= 1, "finetune.episodes", self.episodes, "must be at least 1")?;
-        check(self.eval_every >= 1, "finetune.eval-every", self.eval_every, "must be at least 1")
+        check(self.eval_every >= 1, "finetune.eval-every", self.eval_every, "must be at least 1")?;
+        let pos = |v: Option<f64>| v.is_none_or(|x| x.is_finite() && x > 0.0);
+        check(pos(self.actor_lr), "finetune.actor-lr", show(self.actor_lr), "must be finite and > 0")?;
+        check(pos(self.critic_lr), "finetune.critic-lr", show(self.critic_lr), "must be finite and > 0")?;
+        let unit = self.lr_end.is_none_or(|x| (0.0..=1.0).contains(&x));
+        check(unit, "finetune.lr-end", show(self.lr_end), "must be between 0 and 1")?;
+        let noise = self.noise_std.is_none_or(|x| x.is_finite() && x >= 0.0);
+        check(noise, "finetune.noise-std", show(self.noise_std), "must be finite and >= 0")?;
+        check(self.warmup != Some(0), "finetune.warmup", 0, "must be at least 1")
     }
+
+    /// The learner's config and schedule for fine-tuning: `maddpg` and `schedule` with this
+    /// table's fine-tuning-only values put in. Applying it twice gives the same result.
+    pub fn apply(&self, maddpg: &mut MaddpgConfig, schedule: &mut Schedule) {
+        if let Some(v) = self.actor_lr {
+            maddpg.actor_lr = v;
+        }
+        if let Some(v) = self.critic_lr {
+            maddpg.critic_lr = v;
+        }
+        if let Some(v) = self.noise_std {
+            maddpg.noise.std_start = v;
+            maddpg.noise.std_end = v;
+            maddpg.noise.decay_steps = 0;
+        }
+        if let Some(v) = self.lr_decay {
+            schedule.lr_decay = v;
+        }
+        if let Some(v) = self.lr_end {
+            schedule.lr_end = v;
+        }
+        if let Some(v) = self.warmup {
+            schedule.warmup = v;
+        }
+        if let Some(v) = self.actor_delay {
+            schedule.actor_delay = v;
+        }
+    }
+}
+
+fn show<T: ToString>(v: Option<T>) -> String {
+    v.map(|x| x.to_string()).unwrap_or_default()
 }
 
 /// The learner fine-tuning starts from: `maddpg` with the optimizer and targets prepared as
@@ -99,4 +170,40 @@ pub fn finetune_from(
 ) -> Result<EvalRow> {
     cfg.validate()?;
     train_from(state, env, &[task], &[task], &finetune_train_config(cfg), eval, reporter)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn overrides_apply_only_what_is_set_and_are_idempotent() {
+        let cfg = FinetuneConfig { actor_lr: Some(1e-4), lr_decay: Some(10_000), noise_std: Some(0.05), ..Default::default() };
+        cfg.validate().unwrap();
+        let (mut m, mut s) = (MaddpgConfig::default(), Schedule::default());
+        cfg.apply(&mut m, &mut s);
+        assert_eq!((m.actor_lr, m.critic_lr), (1e-4, MaddpgConfig::default().critic_lr));
+        assert_eq!((m.noise.std_start, m.noise.std_end, m.noise.decay_steps), (0.05, 0.05, 0));
+        assert_eq!((s.lr_decay, s.lr_end, s.warmup), (10_000, 0.0, Schedule::default().warmup));
+        let (m1, s1) = (m.clone(), s.clone());
+        cfg.apply(&mut m, &mut s);
+        assert_eq!((m, s), (m1, s1));
+        let (mut m, mut s) = (MaddpgConfig::default(), Schedule::default());
+        FinetuneConfig::default().apply(&mut m, &mut s);
+        assert_eq!((m, s), (MaddpgConfig::default(), Schedule::default()), "no overrides, no change");
+    }
+
+    #[test]
+    fn bad_overrides_name_their_key() {
+        for (cfg, key) in [
+            (FinetuneConfig { actor_lr: Some(0.0), ..Default::default() }, "finetune.actor-lr"),
+            (FinetuneConfig { critic_lr: Some(f64::NAN), ..Default::default() }, "finetune.critic-lr"),
+            (FinetuneConfig { lr_end: Some(2.0), ..Default::default() }, "finetune.lr-end"),
+            (FinetuneConfig { noise_std: Some(-1.0), ..Default::default() }, "finetune.noise-std"),
+            (FinetuneConfig { warmup: Some(0), ..Default::default() }, "finetune.warmup"),
+        ] {
+            let e = cfg.validate().unwrap_err().to_string();
+            assert!(e.contains(key), "{e}");
+        }
+    }
 }
