@@ -32,6 +32,11 @@ pub struct Args {
     /// Print the plan (one run per line) and exit.
     #[arg(long)]
     plan: bool,
+    /// Fine-tune from the pre-trained checkpoints of another experiment directory (its
+    /// pretrain/) instead of pre-training: fine-tuning variants over one set of pre-trained
+    /// policies. OUT/pretrain becomes a link to it, for the report.
+    #[arg(long, value_name = "DIR")]
+    pretrained: Option<PathBuf>,
     /// Run only shard i of n (e.g. 0/4); default from SLURM_ARRAY_TASK_ID/COUNT or JOB_COMPLETION_INDEX.
     #[arg(long)]
     shard: Option<String>,
@@ -48,7 +53,10 @@ pub fn run(a: Args) -> Result<()> {
     }
     let out = a.out.clone().unwrap_or_else(|| Path::new(crate::rundir::RUNS).join(&cfg.name));
     snapshot_configs(&mut cfg, &out, !a.plan)?;
-    let plan = experiment::plan(&cfg, &out);
+    if let Some(dir) = &a.pretrained {
+        check_pretrained(&cfg, dir)?;
+    }
+    let plan = experiment::plan(&cfg, &out, a.pretrained.as_deref());
     let shard = experiment::shard(a.shard.as_deref())?;
     let mine = experiment::shard_indices(&plan, shard);
     if a.plan {
@@ -60,8 +68,12 @@ pub fn run(a: Args) -> Result<()> {
         return Ok(());
     }
     std::fs::create_dir_all(&out).with_context(|| format!("--out {}: cannot create", out.display()))?;
+    if let Some(dir) = &a.pretrained {
+        link_pretrained(dir, &out)?;
+    }
     // The experiment file next to its results, so `chrono report` knows the table columns.
-    let text = toml::to_string(&ExperimentOut { experiment: cfg.clone() })?;
+    let pretrained = a.pretrained.as_ref().map(|d| d.display().to_string());
+    let text = toml::to_string(&ExperimentOut { experiment: cfg.clone(), pretrained })?;
     crate::atomic::write(&out.join("experiment.toml"), text.as_bytes(), "experiment directory")?;
 
     let todo: Vec<usize> = mine.iter().copied().filter(|&k| !experiment::is_done(&out, &plan[k])).collect();
@@ -122,6 +134,48 @@ fn snapshot_configs(cfg: &mut experiment::ExperimentConfig, out: &Path, create: 
 #[derive(serde::Serialize, serde::Deserialize)]
 pub(crate) struct ExperimentOut {
     pub(crate) experiment: experiment::ExperimentConfig,
+    /// `--pretrained DIR`, when the pre-training came from another experiment.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub(crate) pretrained: Option<String>,
+}
+
+/// Every META and DR pre-training the plan's seeds need is finished in `dir`.
+fn check_pretrained(cfg: &experiment::ExperimentConfig, dir: &Path) -> Result<()> {
+    for seed in cfg.base_seed..cfg.base_seed + cfg.seeds {
+        for m in ["meta", "dr"] {
+            let ck = dir.join("pretrain").join(m).join(format!("s{seed}")).join(crate::cmd_train::CHECKPOINT);
+            if !ck.is_file() {
+                return Err(Usage(format!(
+                    "--pretrained {}: {} is missing (that experiment has not finished pre-training seed {seed})",
+                    dir.display(),
+                    ck.display()
+                ))
+                .into());
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `OUT/pretrain` -> `DIR/pretrain` (absolute), so the report finds the pre-training curves.
+fn link_pretrained(dir: &Path, out: &Path) -> Result<()> {
+    let target = std::fs::canonicalize(dir.join("pretrain")).with_context(|| format!("--pretrained {}", dir.display()))?;
+    let link = out.join("pretrain");
+    match std::fs::read_link(&link) {
+        Ok(t) if t == target => Ok(()),
+        Ok(t) => Err(Usage(format!("{}: links to {}, not {}", link.display(), t.display(), target.display())).into()),
+        Err(_) if link.exists() => Err(Usage(format!(
+            "--pretrained {}: {} already holds this experiment's own pre-training",
+            dir.display(),
+            link.display()
+        ))
+        .into()),
+        Err(_) => {
+            #[cfg(unix)]
+            std::os::unix::fs::symlink(&target, &link).with_context(|| format!("link {}", link.display()))?;
+            Ok(())
+        }
+    }
 }
 
 /// Run the `todo` plan indices on `jobs` workers, each run a `chrono` subprocess whose output goes

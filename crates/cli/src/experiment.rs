@@ -95,8 +95,10 @@ pub fn is_done(out: &Path, run: &Run) -> bool {
     out.join(&run.id).join(crate::cmd_train::CHECKPOINT).is_file()
 }
 
-/// The whole plan, in dependency order (pre-trainings before their fine-tunings).
-pub fn plan(c: &ExperimentConfig, out: &Path) -> Vec<Run> {
+/// The whole plan, in dependency order (pre-trainings before their fine-tunings). With
+/// `pretrained` (another experiment's directory) there are no pre-training runs: the
+/// fine-tunings start from that directory's `pretrain/` checkpoints.
+pub fn plan(c: &ExperimentConfig, out: &Path, pretrained: Option<&Path>) -> Vec<Run> {
     let mut runs = Vec::new();
     let sets = |extra: &[String]| -> Vec<String> {
         c.set.iter().chain(extra).flat_map(|s| ["--set".to_string(), s.clone()]).collect()
@@ -105,21 +107,32 @@ pub fn plan(c: &ExperimentConfig, out: &Path) -> Vec<Run> {
         let mut pre = Vec::new();
         for (m, cfg) in [("meta", &c.meta), ("dr", &c.dr)] {
             let id = format!("pretrain/{m}/s{seed}");
+            if let Some(dir) = pretrained {
+                pre.push((m, Err(dir.join(&id).join(crate::cmd_train::CHECKPOINT))));
+                continue;
+            }
             let mut args = vec!["train".into(), "--config".into(), cfg.display().to_string()];
             args.extend(["--seed".into(), seed.to_string(), "--out".into(), out.join(&id).display().to_string()]);
             // The experiment runs jobs in parallel itself: one thread per run.
             args.extend(["--set".into(), "pretrain.threads=1".into()]);
             args.extend(sets(&[]));
-            pre.push((m, runs.len()));
+            pre.push((m, Ok(runs.len())));
             runs.push(Run { id, args, deps: vec![], group: seed });
         }
         for &task in &c.test_tasks {
-            for (m, dep) in pre.iter().map(|&(m, i)| (m, Some(i))).chain(c.random.then_some(("random", None))) {
+            for (m, dep) in pre.iter().map(|(m, i)| (*m, Some(i))).chain(c.random.then_some(("random", None))) {
                 let id = format!("finetune/{m}/task{task}/s{seed}");
                 let mut args = vec!["eval".into(), "--task".into(), task.to_string()];
+                let mut deps = vec![];
                 match dep {
-                    Some(i) => {
-                        let ck = out.join(&runs[i].id).join(crate::cmd_train::CHECKPOINT);
+                    Some(from) => {
+                        let ck = match from {
+                            Ok(i) => {
+                                deps.push(*i);
+                                out.join(&runs[*i].id).join(crate::cmd_train::CHECKPOINT)
+                            }
+                            Err(ck) => ck.clone(),
+                        };
                         args.extend(["--checkpoint".into(), ck.display().to_string()]);
                     }
                     None => {
@@ -128,7 +141,7 @@ pub fn plan(c: &ExperimentConfig, out: &Path) -> Vec<Run> {
                 }
                 args.extend(["--seed".into(), seed.to_string(), "--out".into(), out.join(&id).display().to_string()]);
                 args.extend(sets(&c.finetune_set));
-                runs.push(Run { id, args, deps: dep.into_iter().collect(), group: seed });
+                runs.push(Run { id, args, deps, group: seed });
             }
         }
     }
@@ -191,7 +204,7 @@ mod tests {
 
     #[test]
     fn the_paper_plan_has_10_pretrainings_and_30_finetunings() {
-        let p = plan(&cfg(), Path::new("out"));
+        let p = plan(&cfg(), Path::new("out"), None);
         assert_eq!(p.iter().filter(|r| r.id.starts_with("pretrain/")).count(), 10);
         assert_eq!(p.iter().filter(|r| r.id.starts_with("finetune/")).count(), 30);
         for (k, r) in p.iter().enumerate() {
@@ -203,7 +216,7 @@ mod tests {
 
     #[test]
     fn shards_cover_the_plan_exactly_once() {
-        let p = plan(&cfg(), Path::new("out"));
+        let p = plan(&cfg(), Path::new("out"), None);
         for n in 1..=7 {
             let mut all: Vec<usize> = (0..n).flat_map(|i| shard_indices(&p, Some((i, n)))).collect();
             all.sort();
@@ -216,6 +229,18 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_plan_on_pretrained_checkpoints_only_fine_tunes() {
+        let p = plan(&cfg(), Path::new("out"), Some(Path::new("runs/paper")));
+        assert_eq!(p.len(), 30);
+        assert!(p.iter().all(|r| r.id.starts_with("finetune/") && r.deps.is_empty()));
+        let ft = p.iter().find(|r| r.id == "finetune/dr/task5/s3").unwrap();
+        let ck = ft.args.iter().position(|a| a == "--checkpoint").map(|i| ft.args[i + 1].clone());
+        assert_eq!(ck.as_deref(), Some("runs/paper/pretrain/dr/s3/checkpoint.safetensors"));
+        let random = p.iter().find(|r| r.id == "finetune/random/task4/s1").unwrap();
+        assert!(random.args.contains(&"--init".to_string()));
     }
 
     #[test]
