@@ -132,21 +132,32 @@ fn tiny_experiment_end_to_end_resume_and_shards() {
     // variant's --set reaches every fine-tuning run, and the report still has Figure 5.
     std::fs::write(
         d.join("variant.toml"),
-        std::fs::read_to_string(&cfg).unwrap().replace("\"finetune.eval-every=2\"", "\"finetune.eval-every=2\", \"finetune.actor-lr=1e-4\""),
+        std::fs::read_to_string(&cfg)
+            .unwrap()
+            .replace("\"finetune.eval-every=2\"", "\"finetune.eval-every=2\", \"finetune.actor-lr=1e-4\""),
     )
     .unwrap();
     let v = d.join("variant");
-    let err = ok(chrono(&["experiment", "--config", s(&d.join("variant.toml")), "--out", s(&v), "--pretrained", s(&a)]));
+    let err =
+        ok(chrono(&["experiment", "--config", s(&d.join("variant.toml")), "--out", s(&v), "--pretrained", s(&a)]));
     assert!(err.contains("12 runs, 0 already finished, 12 to do"), "{err}");
     let run_cfg = std::fs::read_to_string(v.join("finetune/dr/task5/s2/config.toml")).unwrap();
     assert!(run_cfg.contains("actor-lr = 0.0001"), "{run_cfg}");
     assert!(v.join("fig5-pretraining.svg").is_file() && v.join("tables.md").is_file());
     // The policies are the same, so the step-0 evaluations are too.
     let first = |dir: &Path| std::fs::read_to_string(dir.join("finetune/meta/task4/s1/eval-task4.csv")).unwrap();
-    assert_eq!(first(&v).lines().nth(1).map(|l| l.split(',').nth(4)), first(&a).lines().nth(1).map(|l| l.split(',').nth(4)));
-    let o = chrono(&["experiment", "--config", s(&cfg), "--seeds", "3", "--out", s(&d.join("v3")), "--pretrained", s(&a)]);
+    assert_eq!(
+        first(&v).lines().nth(1).map(|l| l.split(',').nth(4)),
+        first(&a).lines().nth(1).map(|l| l.split(',').nth(4))
+    );
+    let o =
+        chrono(&["experiment", "--config", s(&cfg), "--seeds", "3", "--out", s(&d.join("v3")), "--pretrained", s(&a)]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("pre-training seed 3"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("pre-training seed 3"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 
     // chrono plot draws any CSVs the same way.
     let out = d.join("p.svg");

@@ -202,8 +202,9 @@ fn tables_md_has_the_paper_layout() {
         assert!(md.contains(needle), "missing `{needle}` in\n{md}");
     }
     let rows: Vec<&str> = md.lines().filter(|l| l.starts_with("| META |")).collect();
-    // Table 1, its IQM table, Table 2, its IQM table, the all-task IQM.
-    assert_eq!(rows.len(), 5, "{md}");
+    // Table 1, its IQM table, its adaptation table, the same for Table 2, the all-task IQM.
+    assert_eq!(rows.len(), 7, "{md}");
+    assert!(md.contains("| Policy | start | lowest (at step) | dip | end | gain | seeds up | wall s |"), "{md}");
     // Our META at 0 steps: mean of -44 + offsets = -43.9, then the paper's cell beside it.
     assert!(rows[0].starts_with("| META | -43.90 ± "), "{}", rows[0]);
     // Same input and seed, same document; the bootstrap seed is in the text.
