@@ -16,7 +16,8 @@ fn run(method: Method, threads: usize, seed: u64) -> (Vec<f32>, Vec<(u64, u64, u
     let cfg = MaddpgConfig { hidden: 8, batch_size: 16, ..Default::default() };
     let env = EnvConfig::default().init(Task::from_index(3, 0).unwrap()).unwrap();
     let maddpg = cfg.init(3, env.obs_dim(), &mut stream(seed, Stream::Init, 0)).unwrap();
-    let learner = Learner::new(maddpg, Schedule { warmup: 30, update_every: 3, updates: 2, ..Schedule::default() }).unwrap();
+    let learner =
+        Learner::new(maddpg, Schedule { warmup: 30, update_every: 3, updates: 2, ..Schedule::default() }).unwrap();
     let tasks: Vec<Task> = (0..4).map(|t| Task::from_index(3, t).unwrap()).collect();
     let pc = PretrainConfig { epochs: 8, eval_every: 4, threads, ..Default::default() };
     let mut rows = Rows(Vec::new());

@@ -159,7 +159,8 @@ fn check_pretrained(cfg: &experiment::ExperimentConfig, dir: &Path) -> Result<()
 
 /// `OUT/pretrain` -> `DIR/pretrain` (absolute), so the report finds the pre-training curves.
 fn link_pretrained(dir: &Path, out: &Path) -> Result<()> {
-    let target = std::fs::canonicalize(dir.join("pretrain")).with_context(|| format!("--pretrained {}", dir.display()))?;
+    let target =
+        std::fs::canonicalize(dir.join("pretrain")).with_context(|| format!("--pretrained {}", dir.display()))?;
     let link = out.join("pretrain");
     match std::fs::read_link(&link) {
         Ok(t) if t == target => Ok(()),

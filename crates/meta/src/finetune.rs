@@ -178,7 +178,12 @@ mod tests {
 
     #[test]
     fn overrides_apply_only_what_is_set_and_are_idempotent() {
-        let cfg = FinetuneConfig { actor_lr: Some(1e-4), lr_decay: Some(10_000), noise_std: Some(0.05), ..Default::default() };
+        let cfg = FinetuneConfig {
+            actor_lr: Some(1e-4),
+            lr_decay: Some(10_000),
+            noise_std: Some(0.05),
+            ..Default::default()
+        };
         cfg.validate().unwrap();
         let (mut m, mut s) = (MaddpgConfig::default(), Schedule::default());
         cfg.apply(&mut m, &mut s);

@@ -52,7 +52,15 @@ pub enum LearnReward {
 
 impl Default for Schedule {
     fn default() -> Self {
-        Schedule { warmup: 1024, update_every: 4, updates: 1, actor_delay: 0, lr_decay: 0, lr_end: 0.0, reward: LearnReward::Own }
+        Schedule {
+            warmup: 1024,
+            update_every: 4,
+            updates: 1,
+            actor_delay: 0,
+            lr_decay: 0,
+            lr_end: 0.0,
+            reward: LearnReward::Own,
+        }
     }
 }
 
