@@ -23,6 +23,10 @@ pub struct Args {
     /// Seeds per method (overrides experiment.seeds).
     #[arg(long)]
     seeds: Option<u64>,
+    /// Fine-tune on these tasks (comma-separated; overrides experiment.test-tasks), e.g. a
+    /// validation order from the training split while choosing a variant.
+    #[arg(long, value_delimiter = ',', value_name = "T,T")]
+    test_tasks: Option<Vec<usize>>,
     /// Runs at once (default: the number of cores).
     #[arg(long)]
     jobs: Option<usize>,
@@ -50,6 +54,9 @@ pub fn run(a: Args) -> Result<()> {
             return Err(Usage("--seeds 0: must be at least 1".into()).into());
         }
         cfg.seeds = s;
+    }
+    if let Some(t) = &a.test_tasks {
+        cfg.test_tasks = t.clone();
     }
     let out = a.out.clone().unwrap_or_else(|| Path::new(crate::rundir::RUNS).join(&cfg.name));
     snapshot_configs(&mut cfg, &out, !a.plan)?;
