@@ -150,6 +150,21 @@ fn tiny_experiment_end_to_end_resume_and_shards() {
         first(&v).lines().nth(1).map(|l| l.split(',').nth(4)),
         first(&a).lines().nth(1).map(|l| l.split(',').nth(4))
     );
+    let plan = chrono(&[
+        "experiment",
+        "--config",
+        s(&cfg),
+        "--plan",
+        "--pretrained",
+        s(&a),
+        "--test-tasks",
+        "3",
+        "--out",
+        s(&v),
+    ]);
+    let plan = String::from_utf8(plan.stdout).unwrap();
+    assert_eq!(plan.lines().count(), 6, "{plan}");
+    assert!(plan.lines().all(|l| l.contains("/task3/") && l.contains("--task 3")), "{plan}");
     let o =
         chrono(&["experiment", "--config", s(&cfg), "--seeds", "3", "--out", s(&d.join("v3")), "--pretrained", s(&a)]);
     assert_eq!(o.status.code(), Some(2));
