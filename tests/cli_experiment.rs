@@ -159,12 +159,15 @@ fn tiny_experiment_end_to_end_resume_and_shards() {
         s(&a),
         "--test-tasks",
         "3",
+        "--finetune-set",
+        "finetune.lr-decay=100",
         "--out",
         s(&v),
     ]);
     let plan = String::from_utf8(plan.stdout).unwrap();
     assert_eq!(plan.lines().count(), 6, "{plan}");
     assert!(plan.lines().all(|l| l.contains("/task3/") && l.contains("--task 3")), "{plan}");
+    assert!(plan.lines().all(|l| l.ends_with("--set finetune.lr-decay=100")), "{plan}");
     let o =
         chrono(&["experiment", "--config", s(&cfg), "--seeds", "3", "--out", s(&d.join("v3")), "--pretrained", s(&a)]);
     assert_eq!(o.status.code(), Some(2));

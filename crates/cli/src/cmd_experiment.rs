@@ -27,6 +27,10 @@ pub struct Args {
     /// validation order from the training split while choosing a variant.
     #[arg(long, value_delimiter = ',', value_name = "T,T")]
     test_tasks: Option<Vec<usize>>,
+    /// Add an override to every fine-tuning run (appended to experiment.finetune-set;
+    /// repeatable), e.g. --finetune-set finetune.actor-lr=1e-4.
+    #[arg(long = "finetune-set", value_name = "KEY=VALUE")]
+    finetune_sets: Vec<String>,
     /// Runs at once (default: the number of cores).
     #[arg(long)]
     jobs: Option<usize>,
@@ -55,6 +59,7 @@ pub fn run(a: Args) -> Result<()> {
         }
         cfg.seeds = s;
     }
+    cfg.finetune_set.extend(a.finetune_sets.iter().cloned());
     if let Some(t) = &a.test_tasks {
         cfg.test_tasks = t.clone();
     }
