@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Issue 7: fine-tuning variants over one set of pre-trained checkpoints, on a validation order
+# from the training split (never a test task). For each variant: a `chrono experiment` with
+# --pretrained (no new pre-training) and --test-tasks VAL, then the adaptation rows of its
+# tables.md (start, lowest point, dip, end, gain ± CI over seeds, seeds up, wall s per run).
+#
+#   scripts/issue7_ablate.sh EXPERIMENT.toml PRETRAINED_DIR VAL_TASK OUT [VARIANT...]
+#   e.g. scripts/issue7_ablate.sh configs/paper.toml runs/paper10 3 runs/issue7/beta1
+#
+# Variants: name=override,override,... (finetune.* keys, see crates/meta/src/finetune.rs).
+set -euo pipefail
+bin=${CHRONO:-target/release/chrono}
+exp=$1 pre=$2 val=$3 out=$4
+shift 4
+declare -A V=(
+  [paper]=""
+  [lr1e-3]="finetune.actor-lr=1e-3,finetune.critic-lr=1e-3"
+  [lr3e-4]="finetune.actor-lr=3e-4,finetune.critic-lr=3e-4"
+  [lr1e-4]="finetune.actor-lr=1e-4,finetune.critic-lr=1e-4"
+  [decay]="finetune.lr-decay=10000"
+  [lr1e-3-decay]="finetune.actor-lr=1e-3,finetune.critic-lr=1e-3,finetune.lr-decay=10000"
+  [lr3e-4-decay]="finetune.actor-lr=3e-4,finetune.critic-lr=3e-4,finetune.lr-decay=10000"
+  [actor1e-4-critic1e-3]="finetune.actor-lr=1e-4,finetune.critic-lr=1e-3"
+  [critic-warmup]="finetune.actor-delay=2500"
+  [lr1e-3-noise0.05]="finetune.actor-lr=1e-3,finetune.critic-lr=1e-3,finetune.noise-std=0.05"
+)
+variants=("$@")
+[ ${#variants[@]} -gt 0 ] || variants=(paper lr1e-3 lr3e-4 lr1e-4 decay lr1e-3-decay lr3e-4-decay actor1e-4-critic1e-3 critic-warmup lr1e-3-noise0.05)
+for v in "${variants[@]}"; do
+  [ -n "${V[$v]+x}" ] || { echo "unknown variant $v (known: ${!V[*]})" >&2; exit 2; }
+  args=()
+  IFS=, read -ra sets <<< "${V[$v]}"
+  for s in "${sets[@]}"; do [ -n "$s" ] && args+=(--finetune-set "$s"); done
+  "$bin" experiment --config "$exp" --pretrained "$pre" --test-tasks "$val" --out "$out/$v" "${args[@]}" >/dev/null 2>"$out.$v.log" \
+    || { echo "$v failed: see $out.$v.log" >&2; exit 1; }
+  echo "### $v (${V[$v]:-the paper's fine-tuning})"
+  awk '/^Adaptation:/{on=1; next} on && /^\| (META|DR|RANDOM) \|/{print} on && /^$/ && seen{exit} on && /^\|/{seen=1}' "$out/$v/tables.md"
+done
