@@ -7,7 +7,7 @@
 #   scripts/issue7_ablate.sh EXPERIMENT.toml PRETRAINED_DIR VAL_TASK OUT [VARIANT...]
 #   e.g. scripts/issue7_ablate.sh configs/paper.toml runs/paper10 3 runs/issue7/beta1
 #
-# Variants: name=override,override,... (finetune.* keys, see crates/meta/src/finetune.rs).
+# SEEDS (default 10) pre-trained seeds are used. Variants: name=override,override,... (finetune.* keys, see crates/meta/src/finetune.rs).
 set -euo pipefail
 bin=${CHRONO:-target/release/chrono}
 exp=$1 pre=$2 val=$3 out=$4
@@ -23,6 +23,8 @@ declare -A V=(
   [actor1e-4-critic1e-3]="finetune.actor-lr=1e-4,finetune.critic-lr=1e-3"
   [critic-warmup]="finetune.actor-delay=2500"
   [lr1e-3-noise0.05]="finetune.actor-lr=1e-3,finetune.critic-lr=1e-3,finetune.noise-std=0.05"
+  [lr1e-4-batch1024]="finetune.actor-lr=1e-4,finetune.critic-lr=1e-4,maddpg.batch-size=1024"
+  [lr1e-4-team]="finetune.actor-lr=1e-4,finetune.critic-lr=1e-4,schedule.reward=team"
 )
 variants=("$@")
 [ ${#variants[@]} -gt 0 ] || variants=(paper lr1e-3 lr3e-4 lr1e-4 decay lr1e-3-decay lr3e-4-decay actor1e-4-critic1e-3 critic-warmup lr1e-3-noise0.05)
@@ -31,8 +33,10 @@ for v in "${variants[@]}"; do
   args=()
   IFS=, read -ra sets <<< "${V[$v]}"
   for s in "${sets[@]}"; do [ -n "$s" ] && args+=(--finetune-set "$s"); done
-  "$bin" experiment --config "$exp" --pretrained "$pre" --test-tasks "$val" --out "$out/$v" "${args[@]}" >/dev/null 2>"$out.$v.log" \
+  "$bin" experiment --config "$exp" --seeds "${SEEDS:-10}" --pretrained "$pre" --test-tasks "$val" --out "$out/$v" "${args[@]}" >/dev/null 2>"$out.$v.log" \
     || { echo "$v failed: see $out.$v.log" >&2; exit 1; }
-  echo "### $v (${V[$v]:-the paper's fine-tuning})"
+  what=${V[$v]}
+  [ -n "$what" ] || what="the paper's fine-tuning"
+  echo "### $v ($what)"
   awk '/^Adaptation:/{on=1; next} on && /^\| (META|DR|RANDOM) \|/{print} on && /^$/ && seen{exit} on && /^\|/{seen=1}' "$out/$v/tables.md"
 done
