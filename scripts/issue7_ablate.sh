@@ -25,6 +25,11 @@ declare -A V=(
   [lr1e-3-noise0.05]="finetune.actor-lr=1e-3,finetune.critic-lr=1e-3,finetune.noise-std=0.05"
   [lr1e-4-batch1024]="finetune.actor-lr=1e-4,finetune.critic-lr=1e-4,maddpg.batch-size=1024"
   [lr1e-4-team]="finetune.actor-lr=1e-4,finetune.critic-lr=1e-4,schedule.reward=team"
+  [actor1e-4-critic1e-3-team]="finetune.actor-lr=1e-4,finetune.critic-lr=1e-3,schedule.reward=team"
+  [actor1e-4-team]="finetune.actor-lr=1e-4,schedule.reward=team"
+  [actor3e-4-critic1e-3-team]="finetune.actor-lr=3e-4,finetune.critic-lr=1e-3,schedule.reward=team"
+  [actor1e-4-critic3e-3-team]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team"
+  [actor3e-5-critic1e-3-team]="finetune.actor-lr=3e-5,finetune.critic-lr=1e-3,schedule.reward=team"
 )
 variants=("$@")
 [ ${#variants[@]} -gt 0 ] || variants=(paper lr1e-3 lr3e-4 lr1e-4 decay lr1e-3-decay lr3e-4-decay actor1e-4-critic1e-3 critic-warmup lr1e-3-noise0.05)

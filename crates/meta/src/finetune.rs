@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{check, Result};
 use crate::evaluate::EvalConfig;
-use crate::learner::{Learner, Schedule};
+use crate::learner::{LearnReward, Learner, Schedule};
 use crate::state::TrainState;
 use crate::train::{train_from, EvalRow, Reporter, TrainConfig};
 
@@ -53,6 +53,9 @@ pub struct FinetuneConfig {
     /// Fine-tuning only: `schedule.actor-delay`, env steps of critic-only warm-up.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub actor_delay: Option<u64>,
+    /// Fine-tuning only: `schedule.reward`, what the critics learn (`own` or `team`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reward: Option<LearnReward>,
 }
 
 impl Default for FinetuneConfig {
@@ -70,6 +73,7 @@ impl Default for FinetuneConfig {
             noise_std: None,
             warmup: None,
             actor_delay: None,
+            reward: None,
         }
     }
 }
@@ -114,6 +118,9 @@ impl FinetuneConfig {
         }
         if let Some(v) = self.actor_delay {
             schedule.actor_delay = v;
+        }
+        if let Some(v) = self.reward {
+            schedule.reward = v;
         }
     }
 }
@@ -182,6 +189,7 @@ mod tests {
             actor_lr: Some(1e-4),
             lr_decay: Some(10_000),
             noise_std: Some(0.05),
+            reward: Some(LearnReward::Team),
             ..Default::default()
         };
         cfg.validate().unwrap();
@@ -190,6 +198,7 @@ mod tests {
         assert_eq!((m.actor_lr, m.critic_lr), (1e-4, MaddpgConfig::default().critic_lr));
         assert_eq!((m.noise.std_start, m.noise.std_end, m.noise.decay_steps), (0.05, 0.05, 0));
         assert_eq!((s.lr_decay, s.lr_end, s.warmup), (10_000, 0.0, Schedule::default().warmup));
+        assert_eq!(s.reward, LearnReward::Team);
         let (m1, s1) = (m.clone(), s.clone());
         cfg.apply(&mut m, &mut s);
         assert_eq!((m, s), (m1, s1));
