@@ -223,6 +223,24 @@ fn pretrain_then_eval_end_to_end() {
     let o = w(&["rollout", "--task", "4", "--seed", "1", "--policy", ck.to_str().unwrap(), "--out", "t.csv"]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("mean team return"));
 
+    // Fine-tuning-only values ([finetune]) reach the learner of chrono eval, and its run config.
+    let ft = work.join("ft");
+    let ck_s = ck.to_str().unwrap();
+    let ft_s = ft.to_str().unwrap();
+    let (a, r) = ("finetune.actor-lr=1e-4", "finetune.reward=team");
+    w(&["eval", "--task", "4", "--checkpoint", ck_s, "--episodes", "2", "--set", a, "--set", r, "--out", ft_s]);
+    let run_cfg: toml::Table = std::fs::read_to_string(ft.join("config.toml")).unwrap().parse().unwrap();
+    assert_eq!(run_cfg["maddpg"]["actor-lr"].as_float(), Some(1e-4), "{run_cfg}");
+    assert_eq!(run_cfg["maddpg"]["critic-lr"].as_float(), Some(1e-2), "{run_cfg}");
+    assert_eq!(run_cfg["schedule"]["reward"].as_str(), Some("team"), "{run_cfg}");
+    let o = run_in(&work, &["eval", "--task", "4", "--checkpoint", ck_s, "--set", "finetune.critic-lr=-1"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("finetune.critic-lr"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+
     // A checkpoint of the wrong shape: exit 1, the file and the tensor named.
     let o = run_in(&work, &["eval", "--task", "4", "--checkpoint", ck.to_str().unwrap(), "--set", "maddpg.hidden=32"]);
     let err = String::from_utf8_lossy(&o.stderr);
