@@ -1,7 +1,8 @@
 //! Env step throughput: one step of the whole N-agent world, observations and rewards included,
 //! resets every 25 steps. `cargo bench -p chrono-env`. Throughput is counted in env steps.
 use chrono_env::{BatchEnv, EnvConfig, Policy, RandomPolicy, ScenarioParams, Task};
-use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use std::hint::black_box;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
