@@ -22,9 +22,14 @@ fn ok(args: &[&str]) -> Output {
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("chrono-resume-{}-{name}", std::process::id()));
+    let d = tmp_path(name);
     let _ = std::fs::remove_dir_all(&d);
     d
+}
+
+/// [`tmp`]'s directory, left as it is.
+fn tmp_path(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("chrono-resume-{}-{name}", std::process::id()))
 }
 
 fn s(p: &Path) -> &str {
@@ -193,14 +198,23 @@ fn meta_on_two_threads_stopped_and_resumed_equals_uninterrupted() {
 
 #[test]
 fn fine_tuning_stopped_and_resumed_equals_uninterrupted() {
+    fine_tune_stop_resume("ft", &[]);
+    // chrono's fine-tuning (issue 7): its own rates, a decaying rate and the team reward.
+    let plus = ["finetune.actor-lr=1e-4", "finetune.critic-lr=3e-3", "finetune.reward=team", "finetune.lr-decay=150"];
+    fine_tune_stop_resume("ftp", &plus);
+    let csv = |tag: &str| without_wall(&tmp_path(tag).join("eval-task5.csv"));
+    assert_ne!(csv("ft-a"), csv("ftp-a"), "the fine-tuning settings changed nothing");
+}
+
+fn fine_tune_stop_resume(tag: &str, sets: &[&str]) {
     // Fine-tune from a trained checkpoint, so the rows count updates from a non-zero base.
-    let cfg = write_cfg("ft-cfg", TINY);
-    let pre = tmp("ft-pre");
+    let cfg = write_cfg(&format!("{tag}-cfg"), TINY);
+    let pre = tmp(&format!("{tag}-pre"));
     ok(&["train", "--config", s(&cfg), "--seed", "2", "--episodes", "4", "--out", s(&pre)]);
     let ck = pre.join("checkpoint.safetensors");
-    let (a, b) = (tmp("ft-a"), tmp("ft-b"));
+    let (a, b) = (tmp(&format!("{tag}-a")), tmp(&format!("{tag}-b")));
     let args = |out: &Path| {
-        vec![
+        let mut v = vec![
             "eval".to_string(),
             "--task".into(),
             "5".into(),
@@ -214,7 +228,11 @@ fn fine_tuning_stopped_and_resumed_equals_uninterrupted() {
             "4".into(),
             "--out".into(),
             s(out).into(),
-        ]
+        ];
+        for x in sets {
+            v.extend(["--set".to_string(), x.to_string()]);
+        }
+        v
     };
     let a_args = args(&a);
     ok(&a_args.iter().map(String::as_str).collect::<Vec<_>>());
