@@ -2,9 +2,9 @@
 //! resets every 25 steps. `cargo bench -p chrono-env`. Throughput is counted in env steps.
 use chrono_env::{BatchEnv, EnvConfig, Policy, RandomPolicy, ScenarioParams, Task};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
-use std::hint::black_box;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use std::hint::black_box;
 
 /// Pre-drawn random actions, so the bench times the env and not the action sampler.
 fn actions(len: usize, seed: u64) -> Vec<f32> {

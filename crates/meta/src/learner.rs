@@ -10,7 +10,8 @@ use serde::{Deserialize, Serialize};
 use crate::error::{check, Error, Result};
 use crate::streams::Rngs;
 
-/// When the learner updates. A TOML `[schedule]` table.
+/// How the learner learns: when it updates, how its learning rates change, and which reward its
+/// critics learn. A TOML `[schedule]` table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
 pub struct Schedule {
