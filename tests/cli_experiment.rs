@@ -224,4 +224,20 @@ fn shipped_experiment_plans() {
         assert!(o.status.success(), "{b}: {}", String::from_utf8_lossy(&o.stderr));
         assert!(String::from_utf8_lossy(&o.stdout).contains(&format!("env.beta={b}")));
     }
+    // Every shipped experiment file plans (the plus variants, N = 4, ...).
+    let mut n = 0;
+    for e in std::fs::read_dir(&root).unwrap() {
+        let p = e.unwrap().path();
+        if std::fs::read_to_string(&p).is_ok_and(|t| t.contains("[experiment]")) {
+            let o = chrono(&["experiment", "--config", s(&p), "--plan", "--out", "/nonexistent/p"]);
+            assert!(o.status.success(), "{}: {}", p.display(), String::from_utf8_lossy(&o.stderr));
+            let plan = String::from_utf8_lossy(&o.stdout).to_string();
+            assert!(plan.lines().count() >= 40, "{}: {plan}", p.display());
+            if p.to_string_lossy().contains("plus") {
+                assert!(plan.contains("--set finetune.reward=team"), "{}", p.display());
+            }
+            n += 1;
+        }
+    }
+    assert!(n >= 10, "{n} experiment files");
 }
