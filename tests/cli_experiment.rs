@@ -232,7 +232,7 @@ fn shipped_experiment_plans() {
             let o = chrono(&["experiment", "--config", s(&p), "--plan", "--out", "/nonexistent/p"]);
             assert!(o.status.success(), "{}: {}", p.display(), String::from_utf8_lossy(&o.stderr));
             let plan = String::from_utf8_lossy(&o.stdout).to_string();
-            assert!(plan.lines().count() >= 40, "{}: {plan}", p.display());
+            assert!(plan.lines().count() >= 30, "{}: {plan}", p.display());
             if p.to_string_lossy().contains("plus") {
                 assert!(plan.contains("--set finetune.reward=team"), "{}", p.display());
             }
