@@ -211,7 +211,7 @@ fn apply_set(table: &mut toml::Table, set: &str) -> Result<()> {
 
 impl Resolved {
     /// The config as `chrono eval` fine-tunes with it: `[finetune]`'s fine-tuning-only values
-    /// (learning rates, their decay, noise, warm-up) put into `[maddpg]` and `[schedule]`.
+    /// ([`FinetuneConfig::apply`]) put into `[maddpg]` and `[schedule]`.
     /// Idempotent, so a fine-tuning run directory's config.toml (written after this) resumes
     /// with the same values.
     pub fn for_finetuning(mut self) -> Self {

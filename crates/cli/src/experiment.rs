@@ -104,11 +104,13 @@ pub fn plan(c: &ExperimentConfig, out: &Path, pretrained: Option<&Path>) -> Vec<
         c.set.iter().chain(extra).flat_map(|s| ["--set".to_string(), s.clone()]).collect()
     };
     for seed in c.base_seed..c.base_seed + c.seeds {
-        let mut pre = Vec::new();
+        // Per method: the checkpoint its fine-tunings start from, and the plan index of the run
+        // that writes it (none when it comes from `pretrained`).
+        let mut pre: Vec<(&str, PathBuf, Option<usize>)> = Vec::new();
         for (m, cfg) in [("meta", &c.meta), ("dr", &c.dr)] {
             let id = format!("pretrain/{m}/s{seed}");
             if let Some(dir) = pretrained {
-                pre.push((m, Err(dir.join(&id).join(crate::cmd_train::CHECKPOINT))));
+                pre.push((m, dir.join(&id).join(crate::cmd_train::CHECKPOINT), None));
                 continue;
             }
             let mut args = vec!["train".into(), "--config".into(), cfg.display().to_string()];
@@ -116,23 +118,18 @@ pub fn plan(c: &ExperimentConfig, out: &Path, pretrained: Option<&Path>) -> Vec<
             // The experiment runs jobs in parallel itself: one thread per run.
             args.extend(["--set".into(), "pretrain.threads=1".into()]);
             args.extend(sets(&[]));
-            pre.push((m, Ok(runs.len())));
+            pre.push((m, out.join(&id).join(crate::cmd_train::CHECKPOINT), Some(runs.len())));
             runs.push(Run { id, args, deps: vec![], group: seed });
         }
         for &task in &c.test_tasks {
-            for (m, dep) in pre.iter().map(|(m, i)| (*m, Some(i))).chain(c.random.then_some(("random", None))) {
+            let starts = pre.iter().map(|(m, ck, dep)| (*m, Some((ck, *dep))));
+            for (m, start) in starts.chain(c.random.then_some(("random", None))) {
                 let id = format!("finetune/{m}/task{task}/s{seed}");
                 let mut args = vec!["eval".into(), "--task".into(), task.to_string()];
                 let mut deps = vec![];
-                match dep {
-                    Some(from) => {
-                        let ck = match from {
-                            Ok(i) => {
-                                deps.push(*i);
-                                out.join(&runs[*i].id).join(crate::cmd_train::CHECKPOINT)
-                            }
-                            Err(ck) => ck.clone(),
-                        };
+                match start {
+                    Some((ck, dep)) => {
+                        deps.extend(dep);
                         args.extend(["--checkpoint".into(), ck.display().to_string()]);
                     }
                     None => {

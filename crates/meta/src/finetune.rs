@@ -1,7 +1,8 @@
 //! Meta-testing: fine-tune a pre-trained (or random) MADDPG on one unseen task, evaluating on that
 //! task every few episodes. It is single-task training ([`crate::train`]) started from the
 //! pre-trained weights with a fresh replay buffer. `[finetune]` may also give the learner its
-//! own learning rates, learning-rate decay, noise and warm-up for fine-tuning only (issue 7:
+//! own learning rates, learning-rate decay, noise, warm-up and learned reward for fine-tuning
+//! only (issue 7:
 //! the pre-training values move a converged policy too far; docs/REPRODUCTION.md).
 
 use chrono_env::{Env, Task};
