@@ -241,3 +241,24 @@ fn shipped_experiment_plans() {
     }
     assert!(n >= 10, "{n} experiment files");
 }
+
+/// A reader that goes away (`chrono experiment --plan | head -1`) ends chrono quietly: no panic,
+/// no backtrace (Rust ignores SIGPIPE, and `println!` into a closed pipe panicked). The shell
+/// starts chrono 0.2 s after the pipe's reader (`true`) has exited, so every write fails.
+#[cfg(unix)]
+#[test]
+fn a_closed_stdout_pipe_is_not_a_panic() {
+    let d = setup("pipe");
+    let (err_file, code_file) = (d.join("stderr.txt"), d.join("code.txt"));
+    let script = r#"(sleep 0.2; "$0" experiment --config "$1" --plan --out "$2" 2>"$3"; echo $? >"$4") | true"#;
+    let st = Command::new("sh")
+        .args(["-c", script, env!("CARGO_BIN_EXE_chrono"), s(&d.join("tiny.toml")), s(&d.join("x"))])
+        .args([s(&err_file), s(&code_file)])
+        .status()
+        .expect("run sh");
+    assert!(st.success());
+    let err = std::fs::read_to_string(&err_file).unwrap();
+    assert!(!err.contains("panicked") && !err.contains("backtrace"), "{err}");
+    // Ended by SIGPIPE (the shell reports 128 + 13), as `head`'s writers do.
+    assert_eq!(std::fs::read_to_string(&code_file).unwrap().trim(), "141", "stderr: {err}");
+}

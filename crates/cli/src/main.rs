@@ -56,6 +56,7 @@ enum Cmd {
 }
 
 fn main() -> ExitCode {
+    signals::default_sigpipe();
     // One thread per process unless the user says otherwise: on this class of machine two
     // threads made candle slower (docs/performance.md); parallelism comes from independent runs
     // and from META's inner loops instead.

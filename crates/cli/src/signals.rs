@@ -6,6 +6,11 @@
 //! the signal number in an atomic and, the second time, call `_exit`, both async-signal-safe; the
 //! std library already links the C library, and the CLI adds no dependency for two symbols. The
 //! library crates never see signals: the CLI's reporter turns the flag into `Flow::Stop`.
+//!
+//! SIGPIPE goes back to its default action (Rust ignores it, so `println!` into a closed pipe,
+//! as in `chrono experiment --plan | head`, panicked with a backtrace): like every Unix tool,
+//! chrono then ends quietly when its reader goes away. Files are written atomically, so a run
+//! cut this way loses only what was in progress, as with SIGTERM.
 
 use std::sync::atomic::{AtomicI32, Ordering};
 
@@ -16,14 +21,20 @@ static RECEIVED: AtomicI32 = AtomicI32::new(0);
 pub const SIGINT: i32 = 2;
 /// SIGTERM's number (POSIX).
 pub const SIGTERM: i32 = 15;
+/// SIGPIPE's number (POSIX, the same on Linux and macOS).
+#[cfg(unix)]
+const SIGPIPE: i32 = 13;
+/// `SIG_DFL`, the default action, as `signal` takes it (a null handler).
+#[cfg(unix)]
+const SIG_DFL: usize = 0;
 
 #[cfg(unix)]
 mod sys {
     use std::os::raw::c_int;
 
-    pub type Handler = extern "C" fn(c_int);
     extern "C" {
-        pub fn signal(signum: c_int, handler: Handler) -> usize;
+        /// `handler` is a function pointer or `SIG_DFL` (0), hence an integer here.
+        pub fn signal(signum: c_int, handler: usize) -> usize;
         pub fn _exit(status: c_int) -> !;
     }
 }
@@ -44,8 +55,17 @@ pub fn install() {
     for sig in [SIGINT, SIGTERM] {
         // SAFETY: `on_signal` only touches an atomic and calls `_exit`.
         unsafe {
-            sys::signal(sig, on_signal);
+            sys::signal(sig, on_signal as extern "C" fn(std::os::raw::c_int) as usize);
         }
+    }
+}
+
+/// SIGPIPE's default action back (first thing in `main`, for every command).
+pub fn default_sigpipe() {
+    // SAFETY: restoring the default action of a signal has no preconditions.
+    #[cfg(unix)]
+    unsafe {
+        sys::signal(SIGPIPE, SIG_DFL);
     }
 }
 
