@@ -37,7 +37,7 @@ fn bench_update(c: &mut Criterion) {
             group.bench_with_input(BenchmarkId::new(format!("n3_obs{d}"), b), &b, |bench, _| {
                 bench.iter(|| {
                     k = (k + 1) % 4;
-                    black_box(learner.update(black_box(&batches[k])).expect("update"))
+                    black_box(learner.update(black_box(&batches[k]), &mut rng).expect("update"))
                 })
             });
         }

@@ -197,6 +197,50 @@ fn meta_on_two_threads_stopped_and_resumed_equals_uninterrupted() {
 }
 
 #[test]
+fn meta_with_matd3_stopped_and_resumed_equals_uninterrupted() {
+    // Twin critics, target-action noise (drawn from the replay stream) and delayed actors: the
+    // saved state carries everything they need, and the checkpoint says it has twin critics.
+    let cfg = write_cfg("matd3-cfg", META);
+    let (a, b) = (tmp("matd3-a"), tmp("matd3-b"));
+    let sets = ["maddpg.twin-critics=true", "maddpg.target-noise=0.2", "maddpg.policy-delay=2", "maddpg.tau=0.001"];
+    let with = |mut v: Vec<String>| {
+        for x in sets {
+            v.extend(["--set".to_string(), x.to_string()]);
+        }
+        v
+    };
+    let run = |v: Vec<String>| chrono(&v.iter().map(String::as_str).collect::<Vec<_>>());
+    let base = |out: &Path| ["train", "--config", s(&cfg), "--seed", "3", "--out", s(out)].map(String::from).to_vec();
+    let o = run(with(base(&a)));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut stop = with(base(&b));
+    stop.extend(["--stop-after".to_string(), "3".to_string()]);
+    assert_eq!(run(stop).status.code(), Some(130));
+    ok(&["train", "--resume", s(&b)]);
+    assert_same_run(&a, &b, "train.csv");
+    let plain = tmp("matd3-plain");
+    ok(&["train", "--config", s(&cfg), "--seed", "3", "--out", s(&plain)]);
+    assert_ne!(without_wall(&a.join("train.csv")), without_wall(&plain.join("train.csv")), "MATD3 changed nothing");
+    // Fine-tuning a twin-critic checkpoint with a one-critic config is a clear error.
+    let ck = a.join("checkpoint.safetensors");
+    let o = chrono(&[
+        "eval",
+        "--task",
+        "5",
+        "--checkpoint",
+        s(&ck),
+        "--config",
+        s(&cfg),
+        "--episodes",
+        "2",
+        "--out",
+        s(&tmp("matd3-bad")),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("twin-critics") && !err.contains("panicked"), "{err}");
+}
+
+#[test]
 fn fine_tuning_stopped_and_resumed_equals_uninterrupted() {
     fine_tune_stop_resume("ft", &[]);
     // chrono's fine-tuning (issue 7): its own rates, a decaying rate and the team reward.

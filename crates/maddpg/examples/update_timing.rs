@@ -25,12 +25,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let reps = (20_000 / b).clamp(30, 400);
         let warm: usize = std::env::var("WARMUP").ok().and_then(|s| s.parse().ok()).unwrap_or(10);
         for k in 0..warm {
-            learner.update(&data[k % 4])?;
+            learner.update(&data[k % 4], &mut ChaCha8Rng::seed_from_u64(0))?;
         }
         let mut times = Vec::with_capacity(reps);
         for k in 0..reps {
             let t = Instant::now();
-            learner.update(&data[k % 4])?;
+            learner.update(&data[k % 4], &mut ChaCha8Rng::seed_from_u64(0))?;
             times.push(t.elapsed().as_secs_f64() * 1e3);
         }
         times.sort_by(f64::total_cmp);

@@ -4,8 +4,10 @@
 //! Tensor names (all f32 unless noted, shapes from [`ParamLayout`]):
 //! `actor.fc{1,2,3}.{bias,weight}`, `critic.fc{1,2,3}.{bias,weight}` (online);
 //! the same prefixed by `target.`, `adam.m.` and `adam.v.`; `adam.step` and `updates`
-//! (i64, shape `[1]`). Weights are `[N, in, out]`, biases `[N, out]`. The header metadata has
-//! one key, `format` = `chrono-maddpg/1 n_agents=N obs_dim=D hidden=H` (one key so that the header
+//! (i64, shape `[1]`). Weights are `[N, in, out]`, biases `[N, out]`; with twin critics the critic
+//! tensors stack `2N` critics (`[2N, in, out]`). The header metadata has one key, `format` =
+//! `chrono-maddpg/1 n_agents=N obs_dim=D hidden=H`, followed by ` critics=2` for twin critics
+//! only (so one-critic files are byte for byte what they were; one key so that the header
 //! bytes are deterministic; [`read_dims`] parses it); loading checks names and
 //! shapes against what the caller expects and fails with a typed error naming the file and
 //! the tensor.
@@ -81,13 +83,19 @@ fn tensor_desc(dtype: Dtype, shape: &[usize]) -> String {
 struct Reader<'a> {
     path: &'a Path,
     st: SafeTensors<'a>,
+    /// The header's `format` metadata ("" if absent).
+    format: String,
 }
 
 impl<'a> Reader<'a> {
     fn new(path: &'a Path, bytes: &'a [u8]) -> Result<Self> {
         let st = SafeTensors::deserialize(bytes)
             .map_err(|e| Error::CheckpointFormat { path: path.to_path_buf(), reason: e.to_string() })?;
-        Ok(Self { path, st })
+        let format = SafeTensors::read_metadata(bytes)
+            .ok()
+            .and_then(|(_, m)| m.metadata().as_ref().and_then(|m| m.get("format").cloned()))
+            .unwrap_or_default();
+        Ok(Self { path, st, format })
     }
 
     fn view(&self, name: &str, dtype: Dtype, shape: &[usize]) -> Result<TensorView<'a>> {
@@ -118,6 +126,16 @@ impl<'a> Reader<'a> {
         Ok(out)
     }
 
+    /// Critics per agent the header records (`critics=K`; absent = 1, every file written before
+    /// twin critics existed).
+    fn critics_per_agent(&self) -> usize {
+        self.format
+            .split_whitespace()
+            .filter_map(|kv| kv.strip_prefix("critics="))
+            .find_map(|v| v.parse().ok())
+            .unwrap_or(1)
+    }
+
     fn scalar_i64(&self, name: &str) -> Result<i64> {
         let t = self.view(name, Dtype::I64, &[1])?;
         let b = t.data();
@@ -143,10 +161,26 @@ impl Checkpoint {
     /// `hidden` units. Missing file, corrupt or truncated file, missing tensor, wrong dtype or
     /// shape are typed errors naming the file (and the tensor).
     pub fn load(path: impl AsRef<Path>, n_agents: usize, obs_dim: usize, hidden: usize) -> Result<Self> {
+        Self::load_with_critics(path, n_agents, obs_dim, hidden, 1)
+    }
+
+    /// [`Checkpoint::load`] for `critics_per_agent` critics per agent (2 = twin critics). A
+    /// file with another number of critics is an error saying so (`maddpg.twin-critics`).
+    pub fn load_with_critics(
+        path: impl AsRef<Path>,
+        n_agents: usize,
+        obs_dim: usize,
+        hidden: usize,
+        critics_per_agent: usize,
+    ) -> Result<Self> {
         let path = path.as_ref();
         let bytes = read_file(path)?;
         let r = Reader::new(path, &bytes)?;
-        let layout = ParamLayout::new(n_agents, obs_dim, hidden);
+        let found = r.critics_per_agent();
+        if found != critics_per_agent {
+            return Err(Error::CheckpointCritics { path: path.to_path_buf(), found, wanted: critics_per_agent });
+        }
+        let layout = ParamLayout::with_critics(n_agents, obs_dim, hidden, critics_per_agent);
         let all = 0..layout.specs.len();
         let online = r.flat(&layout, PREFIXES[0], all.clone())?;
         let target = r.flat(&layout, PREFIXES[1], all.clone())?;
@@ -207,10 +241,12 @@ fn save_parts(path: &Path, layout: &ParamLayout, flats: [&[f32]; 4], adam_step: 
     }
     // One metadata entry: safetensors serializes the map in HashMap order, so several keys would
     // make two saves of the same weights differ in their header bytes.
-    let meta: HashMap<String, String> = HashMap::from([(
-        "format".to_string(),
-        format!("{FORMAT} n_agents={} obs_dim={} hidden={}", layout.n_agents, layout.obs_dim, layout.hidden),
-    )]);
+    let mut format =
+        format!("{FORMAT} n_agents={} obs_dim={} hidden={}", layout.n_agents, layout.obs_dim, layout.hidden);
+    if layout.critics_per_agent != 1 {
+        format.push_str(&format!(" critics={}", layout.critics_per_agent));
+    }
+    let meta: HashMap<String, String> = HashMap::from([("format".to_string(), format)]);
     let bytes = safetensors::tensor::serialize(views, Some(meta)).map_err(fmt_err)?;
     write_atomic(path, &bytes)
 }
@@ -247,7 +283,7 @@ impl Maddpg {
     /// Load a learner saved by [`Maddpg::save`] for `n_agents` agents of `obs_dim` floats, with
     /// `cfg.hidden` units: exact resume (weights, targets, Adam moments, counters).
     pub fn load(cfg: &MaddpgConfig, path: impl AsRef<Path>, n_agents: usize, obs_dim: usize) -> Result<Self> {
-        let ckpt = Checkpoint::load(path, n_agents, obs_dim, cfg.hidden)?;
+        let ckpt = Checkpoint::load_with_critics(path, n_agents, obs_dim, cfg.hidden, cfg.critics_per_agent())?;
         Self::from_checkpoint(cfg, ckpt)
     }
 }
@@ -299,7 +335,7 @@ mod tests {
         let mut u = |len: usize| -> Vec<f32> { (0..len).map(|_| rng.random_range(-1.0..1.0)).collect() };
         let b = Batch::from_rows(n, d, &u(8 * n * d), &u(8 * n * 2), &u(8 * n), &u(8 * n * d)).unwrap();
         for _ in 0..3 {
-            m.update(&b).unwrap();
+            m.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
         }
         (cfg, m, b)
     }
@@ -322,7 +358,10 @@ mod tests {
         let names: Vec<_> = std::fs::read_dir(path.parent().unwrap()).unwrap().collect();
         assert_eq!(names.len(), 1);
         // Exact resume: the next update is bit-identical.
-        let (s1, s2) = (m.update(&b).unwrap(), back.update(&b).unwrap());
+        let (s1, s2) = (
+            m.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap(),
+            back.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap(),
+        );
         assert_eq!(s1, s2);
         assert_eq!(m.to_checkpoint(), back.to_checkpoint());
         // Actors only.
@@ -401,5 +440,35 @@ mod tests {
         assert!(msg.contains("m.safetensors") && msg.contains("`target.critic.fc2.weight`"), "{msg}");
         // Actors alone are enough for acting.
         assert!(Checkpoint::load_actors(&path, 2, 4, 8).is_ok());
+    }
+
+    #[test]
+    fn twin_critics_round_trip_and_a_mismatch_names_the_key() {
+        let dir = std::env::temp_dir().join(format!("chrono-twin-ckpt-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let cfg = MaddpgConfig { hidden: 8, twin_critics: true, ..Default::default() };
+        let mut m = cfg.init(3, 5, &mut ChaCha8Rng::seed_from_u64(4)).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut u = |len: usize| -> Vec<f32> { (0..len).map(|_| rng.random_range(-1.0..1.0)).collect() };
+        let b = Batch::from_rows(3, 5, &u(8 * 15), &u(8 * 6), &u(8 * 3), &u(8 * 15)).unwrap();
+        m.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
+        let path = dir.join("twin.safetensors");
+        m.save(&path).unwrap();
+        let back = Maddpg::load(&cfg, &path, 3, 5).unwrap();
+        assert_eq!(back.to_checkpoint(), m.to_checkpoint());
+        assert_eq!(read_dims(&path).unwrap(), (3, 5, 8));
+        let one = MaddpgConfig { twin_critics: false, ..cfg.clone() };
+        let err = Maddpg::load(&one, &path, 3, 5).unwrap_err().to_string();
+        assert!(err.contains("2 critic(s) per agent, the config 1 (maddpg.twin-critics = false)"), "{err}");
+        // A one-critic file has the header it always had, and a twin config refuses it.
+        let m1 = one.init(3, 5, &mut ChaCha8Rng::seed_from_u64(4)).unwrap();
+        let p1 = dir.join("one.safetensors");
+        m1.save(&p1).unwrap();
+        let bytes = std::fs::read(&p1).unwrap();
+        let (_, meta) = SafeTensors::read_metadata(&bytes).unwrap();
+        assert_eq!(meta.metadata().as_ref().unwrap()["format"], "chrono-maddpg/1 n_agents=3 obs_dim=5 hidden=8");
+        let err = Maddpg::load(&cfg, &p1, 3, 5).unwrap_err().to_string();
+        assert!(err.contains("1 critic(s) per agent, the config 2 (maddpg.twin-critics = true)"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -55,6 +55,19 @@ pub struct MaddpgConfig {
     pub replay_capacity: usize,
     /// Exploration noise on the actions while collecting experience.
     pub noise: NoiseConfig,
+    /// Two critics per agent, the TD target taking the smaller of the two target critics
+    /// (clipped double Q: TD3, Fujimoto et al. 2018; MATD3, Ackermann et al. 2019). The actor
+    /// follows the first. Default false (MADDPG: one critic).
+    pub twin_critics: bool,
+    /// Standard deviation of the Gaussian added to the target actors' actions in the TD target
+    /// (TD3's target policy smoothing), in action units; 0 disables. Default 0 (MADDPG; TD3: 0.2).
+    pub target_noise: f64,
+    /// The target-action noise is clipped to `[-c, c]` before it is added (the sum is then
+    /// clipped to the action box). Default 0.5 (TD3).
+    pub target_noise_clip: f64,
+    /// Critic updates per actor update; the actors and all target networks move only on every
+    /// `policy-delay`-th update (TD3's delayed policy update). Default 1 (MADDPG; TD3: 2).
+    pub policy_delay: u64,
 }
 
 impl Default for MaddpgConfig {
@@ -73,6 +86,10 @@ impl Default for MaddpgConfig {
             adam_eps: 1e-8,
             replay_capacity: 1_000_000,
             noise: NoiseConfig::default(),
+            twin_critics: false,
+            target_noise: 0.0,
+            target_noise_clip: 0.5,
+            policy_delay: 1,
         }
     }
 }
@@ -115,7 +132,29 @@ impl MaddpgConfig {
         check((0.0..1.0).contains(&self.adam_beta2), "maddpg.adam-beta2", self.adam_beta2, "must be in [0, 1)")?;
         check(pos(self.adam_eps), "maddpg.adam-eps", self.adam_eps, "must be finite and > 0")?;
         check(self.replay_capacity >= 1, "maddpg.replay-capacity", self.replay_capacity, "must be >= 1")?;
+        check(
+            self.target_noise.is_finite() && self.target_noise >= 0.0,
+            "maddpg.target-noise",
+            self.target_noise,
+            "must be finite and >= 0 (0 disables target smoothing)",
+        )?;
+        check(
+            self.target_noise_clip.is_finite() && self.target_noise_clip >= 0.0,
+            "maddpg.target-noise-clip",
+            self.target_noise_clip,
+            "must be finite and >= 0",
+        )?;
+        check(self.policy_delay >= 1, "maddpg.policy-delay", self.policy_delay, "must be >= 1")?;
         self.noise.validate()
+    }
+
+    /// Critics per agent: 2 with `twin-critics`, else 1.
+    pub fn critics_per_agent(&self) -> usize {
+        if self.twin_critics {
+            2
+        } else {
+            1
+        }
     }
 
     /// Validate, then build a learner for `n_agents` agents with `obs_dim` floats of observation
@@ -150,6 +189,9 @@ mod tests {
             (MaddpgConfig { actor_lr: f64::NAN, ..Default::default() }, "maddpg.actor-lr = NaN"),
             (MaddpgConfig { batch_size: 0, ..Default::default() }, "maddpg.batch-size = 0"),
             (MaddpgConfig { max_grad_norm: -1.0, ..Default::default() }, "maddpg.max-grad-norm = -1"),
+            (MaddpgConfig { target_noise: -0.2, ..Default::default() }, "maddpg.target-noise = -0.2"),
+            (MaddpgConfig { target_noise_clip: f64::INFINITY, ..Default::default() }, "maddpg.target-noise-clip = inf"),
+            (MaddpgConfig { policy_delay: 0, ..Default::default() }, "maddpg.policy-delay = 0"),
             (
                 MaddpgConfig { noise: NoiseConfig { std_start: -0.1, ..Default::default() }, ..Default::default() },
                 "maddpg.noise.std-start = -0.1",

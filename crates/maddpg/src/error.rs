@@ -81,6 +81,17 @@ pub enum Error {
         reason: String,
     },
 
+    /// The checkpoint was trained with another critic set-up than the config asks for.
+    #[error("checkpoint {path}: it has {found} critic(s) per agent, the config {wanted} (maddpg.twin-critics = {}); a checkpoint continues with the critics it was trained with", *wanted == 2)]
+    CheckpointCritics {
+        /// The file.
+        path: PathBuf,
+        /// Critics per agent in the file.
+        found: usize,
+        /// Critics per agent the config asks for.
+        wanted: usize,
+    },
+
     /// A tensor the learner needs is missing from the checkpoint.
     #[error("checkpoint {path}: missing tensor `{tensor}`")]
     CheckpointMissingTensor {

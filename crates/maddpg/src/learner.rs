@@ -9,7 +9,7 @@ use crate::config::MaddpgConfig;
 use crate::error::{Error, Result};
 use crate::kernels::{bias_act, out_bwd_mask, rank_k_bias_relu, relu_bwd, Act};
 use crate::mlp::Net;
-use crate::noise::add_gaussian_noise;
+use crate::noise::{add_gaussian_noise, standard_normal_pair};
 use crate::params::{ix, ParamLayout};
 use crate::replay::{Batch, ACT_DIM};
 use crate::snapshot::ActorSnapshot;
@@ -22,11 +22,13 @@ pub const CHUNK_ROWS: usize = 128;
 /// Losses of one update, one entry per agent.
 #[derive(Debug, Clone, PartialEq)]
 pub struct UpdateStats {
-    /// Critic loss `mean_k (Q_i(x_k, a_k) - y_k)^2` before the step.
+    /// Critic loss `mean_k (Q_i(x_k, a_k) - y_k)^2` before the step (with twin critics, the
+    /// mean of agent `i`'s two critics' losses).
     pub critic_loss: Vec<f32>,
     /// Actor loss `-mean_k Q_i(x_k, .., mu_i(o_k^i), ..) + action_reg * mean(pre_tanh^2)`,
-    /// evaluated with the critic after its step (the one the actor gradient uses).
-    pub actor_loss: Vec<f32>,
+    /// evaluated with the critic after its step (the one the actor gradient uses); `None` on an
+    /// update whose actor step `maddpg.policy-delay` skips.
+    pub actor_loss: Option<Vec<f32>>,
     /// `mean_k Q_i` of the replayed actions before the critic step.
     pub q_mean: Vec<f32>,
 }
@@ -84,7 +86,7 @@ fn to_vec(t: &Tensor) -> Result<Vec<f32>> {
 impl Maddpg {
     /// Fresh learner (use [`MaddpgConfig::init`], which validates `cfg` first).
     pub(crate) fn new(cfg: MaddpgConfig, n_agents: usize, obs_dim: usize, rng: &mut ChaCha8Rng) -> Result<Self> {
-        let layout = ParamLayout::new(n_agents, obs_dim, cfg.hidden);
+        let layout = ParamLayout::with_critics(n_agents, obs_dim, cfg.hidden, cfg.critics_per_agent());
         let online = layout.init(rng);
         Self::from_parts(cfg, layout, online.clone(), online, None, 0)
     }
@@ -109,6 +111,13 @@ impl Maddpg {
                 what: "hidden units (maddpg.hidden vs parameters)",
                 expected: cfg.hidden.to_string(),
                 got: layout.hidden.to_string(),
+            });
+        }
+        if layout.critics_per_agent != cfg.critics_per_agent() {
+            return Err(Error::Mismatch {
+                what: "critics per agent (maddpg.twin-critics vs parameters)",
+                expected: cfg.critics_per_agent().to_string(),
+                got: layout.critics_per_agent.to_string(),
             });
         }
         let len = layout.total_len;
@@ -299,13 +308,14 @@ impl Maddpg {
         Ok(())
     }
 
-    /// `Q_i(x_k, a_k)` of the online critics on the batch's replayed actions, `[N, B]`.
+    /// `Q_i(x_k, a_k)` of the online critics on the batch's replayed actions, `[N, B]` (with twin
+    /// critics, the first of each agent's two: the one its actor follows).
     pub fn q_values(&self, batch: &Batch) -> Result<Vec<f32>> {
         self.check_batch(batch)?;
         let l = &self.layout;
         let (n, b, c) = (l.n_agents, batch.len(), l.critic_in());
         let dev = Device::Cpu;
-        let critic = Net::from_flat(l, &self.online, ix::CRITIC, &dev)?;
+        let critic = Net::from_flat_stack(l, &self.online, ix::CRITIC, n, &dev)?;
         let x = Tensor::from_slice(&batch.x, (1, b, c), &dev)?.broadcast_as((n, b, c))?;
         to_vec(&critic.forward(&x, Act::Identity)?.out)
     }
@@ -314,19 +324,22 @@ impl Maddpg {
     /// target update (eq. 10), all on the same `batch`.
     ///
     /// Order of operations (all agents at once, as a batch dimension):
-    /// 1. target actions `mu'_j(o'_j)` of all agents, once;
+    /// 1. target actions `mu'_j(o'_j)` of all agents, once (plus clipped Gaussian noise from
+    ///    `rng` if `maddpg.target-noise > 0`; no draw otherwise);
     /// 2. `y_i = r_i + gamma Q'_i(x', a'_1..a'_N)` (no terminal mask: MPE episodes only
-    ///    truncate, so the last step is bootstrapped);
+    ///    truncate, so the last step is bootstrapped); with twin critics `Q'_i` is the smaller
+    ///    of agent `i`'s two target critics, and both critics regress onto the same `y_i`;
     /// 3. critic step on `mean (Q_i(x, a) - y_i)^2`;
     /// 4. actor step on `-mean Q_i(x, a_1..mu_i(o_i)..a_N) + action_reg mean(pre_tanh^2)`,
     ///    through the critic *after* step 3 (as openai/maddpg); the critic's own parameters get
     ///    no gradient from this loss;
     /// 5. `target <- (1 - tau) target + tau online` for actors and critics.
     ///
+    /// Steps 4 and 5 run on every `maddpg.policy-delay`-th update only (counting from update 0).
     /// On `Err(NonFinite)` from the actor step the critic step has already been applied.
-    pub fn update(&mut self, batch: &Batch) -> Result<UpdateStats> {
+    pub fn update(&mut self, batch: &Batch, rng: &mut ChaCha8Rng) -> Result<UpdateStats> {
         self.check_batch(batch)?;
-        let (critic_loss, q_mean) = self.critic_grads(batch)?;
+        let (critic_loss, q_mean) = self.critic_grads(batch, rng)?;
         let t = self.adam.step + 1;
         let (h_critic, h_actor) =
             (self.hyper(self.cfg.critic_lr), self.hyper(if self.actor_frozen { 0.0 } else { self.cfg.actor_lr }));
@@ -340,18 +353,23 @@ impl Maddpg {
             t,
             self.updates,
         )?;
-        let actor_loss = self.actor_grads(batch)?;
-        self.adam.step_tensors(
-            &self.layout,
-            0..ix::CRITIC,
-            &mut self.online,
-            &mut self.grads,
-            h_actor,
-            t,
-            self.updates,
-        )?;
+        let actor_loss = if self.updates % self.cfg.policy_delay == 0 {
+            let loss = self.actor_grads(batch)?;
+            self.adam.step_tensors(
+                &self.layout,
+                0..ix::CRITIC,
+                &mut self.online,
+                &mut self.grads,
+                h_actor,
+                t,
+                self.updates,
+            )?;
+            soft_update(&mut self.target, &self.online, self.cfg.tau as f32);
+            Some(loss)
+        } else {
+            None
+        };
         self.adam.step = t;
-        soft_update(&mut self.target, &self.online, self.cfg.tau as f32);
         self.updates += 1;
         Ok(UpdateStats { critic_loss, actor_loss, q_mean })
     }
@@ -387,9 +405,12 @@ impl Maddpg {
     /// The batch is processed in chunks of [`CHUNK_ROWS`] rows whose gradients are summed: the
     /// activations of a chunk stay in the L2 cache (measured: per-row cost grows ~40% from B=64
     /// to B=1024 without chunking).
-    pub(crate) fn critic_grads(&mut self, batch: &Batch) -> Result<(Vec<f32>, Vec<f32>)> {
+    pub(crate) fn critic_grads(&mut self, batch: &Batch, rng: &mut ChaCha8Rng) -> Result<(Vec<f32>, Vec<f32>)> {
         let l = &self.layout;
         let (n, d, b) = (l.n_agents, l.obs_dim, batch.len());
+        // K * N critics: agent i's are stack slices i and N + i.
+        let (k_per, kn) = (l.critics_per_agent, l.critics_per_agent * l.n_agents);
+        let (smooth, smooth_clip) = (self.cfg.target_noise as f32, self.cfg.target_noise_clip as f32);
         let c = l.critic_in();
         let dev = Device::Cpu;
         let gamma = self.cfg.gamma as f32;
@@ -406,7 +427,10 @@ impl Maddpg {
             let m = CHUNK_ROWS.min(b - k0);
             // 1. Target actions of all agents, once, then the joint next input x' = (o', a').
             let nobs = nobs_all.narrow(1, k0, m)?;
-            let next_act = to_vec(&t_actor.forward(&nobs, Act::Tanh)?.out)?;
+            let mut next_act = to_vec(&t_actor.forward(&nobs, Act::Tanh)?.out)?;
+            if smooth > 0.0 {
+                smooth_target_actions(&mut next_act, smooth, smooth_clip, rng);
+            }
             self.next_x.resize(m * c, 0.0);
             for r in 0..m {
                 let k = k0 + r;
@@ -417,28 +441,33 @@ impl Maddpg {
                     row[n * d + i * ACT_DIM..n * d + (i + 1) * ACT_DIM].copy_from_slice(&next_act[src..src + ACT_DIM]);
                 }
             }
-            // 2. All N target critics see the same x': one matrix broadcast over agents.
-            let next_x = Tensor::from_slice(&self.next_x[..m * c], (1, m, c), &dev)?.broadcast_as((n, m, c))?;
+            // 2. All K * N target critics see the same x': one matrix broadcast over critics.
+            let next_x = Tensor::from_slice(&self.next_x[..m * c], (1, m, c), &dev)?.broadcast_as((kn, m, c))?;
             let q_next = to_vec(&t_critic.forward(&next_x, Act::Identity)?.out)?;
             // 3. Critic loss and its gradient.
-            let x = x_all.narrow(0, k0, m)?.unsqueeze(0)?.broadcast_as((n, m, c))?;
+            let x = x_all.narrow(0, k0, m)?.unsqueeze(0)?.broadcast_as((kn, m, c))?;
             let fwd = critic.forward(&x, Act::Identity)?;
             let q = to_vec(&fwd.out)?;
-            let mut dq = vec![0f32; n * m];
+            let mut dq = vec![0f32; kn * m];
             for i in 0..n {
                 for r in 0..m {
-                    let j = i * m + r;
-                    let err = q[j] - (batch.rew[i * b + k0 + r] + gamma * q_next[j]);
-                    dq[j] = scale * err;
-                    se[i] += err as f64 * err as f64;
-                    qs[i] += q[j] as f64;
+                    // Clipped double Q: the smaller of agent i's target critics (K = 1: its one).
+                    let q_min = (1..k_per).fold(q_next[i * m + r], |a, k| a.min(q_next[(k * n + i) * m + r]));
+                    let y = batch.rew[i * b + k0 + r] + gamma * q_min;
+                    for k in 0..k_per {
+                        let j = (k * n + i) * m + r;
+                        let err = q[j] - y;
+                        dq[j] = scale * err;
+                        se[i] += err as f64 * err as f64;
+                    }
+                    qs[i] += q[i * m + r] as f64;
                 }
             }
-            let dq = Tensor::from_vec(dq, (n, m, 1), &dev)?;
+            let dq = Tensor::from_vec(dq, (kn, m, 1), &dev)?;
             let grads = critic.backward_params(&x, &fwd, &dq)?;
             self.accumulate(ix::CRITIC, &grads)?;
         }
-        let critic_loss: Vec<f32> = se.iter().map(|v| (v / b as f64) as f32).collect();
+        let critic_loss: Vec<f32> = se.iter().map(|v| (v / (b * k_per) as f64) as f32).collect();
         let q_mean: Vec<f32> = qs.iter().map(|v| (v / b as f64) as f32).collect();
         if let Some(i) = critic_loss.iter().position(|v| !v.is_finite()) {
             return Err(Error::NonFinite { what: "critic loss".into(), agent: i, update: self.updates });
@@ -479,7 +508,8 @@ impl Maddpg {
         let c = l.critic_in();
         let dev = Device::Cpu;
         let actor = Net::from_flat(l, &self.online, 0, &dev)?;
-        let critic = Net::from_flat(l, &self.online, ix::CRITIC, &dev)?;
+        // The actors follow the first critic of each agent (the first N slices of the stack).
+        let critic = Net::from_flat_stack(l, &self.online, ix::CRITIC, n, &dev)?;
         // Rows of critic i's first layer that multiply agent i's own action, then its bias:
         // [N, 2 + 1, H].
         let w1 = l.slice(&self.online, ix::C_W1);
@@ -542,6 +572,17 @@ impl Maddpg {
             return Err(Error::NonFinite { what: "actor loss".into(), agent: i, update: self.updates });
         }
         Ok(actor_loss)
+    }
+}
+
+/// TD3's target policy smoothing: `a <- clip(a + clip(N(0, std^2), -c, c), -1, 1)` for every
+/// action float, drawn in order from `rng`.
+fn smooth_target_actions(actions: &mut [f32], std: f32, clip: f32, rng: &mut ChaCha8Rng) {
+    for pair in actions.chunks_mut(2) {
+        let (z0, z1) = standard_normal_pair(rng);
+        for (a, z) in pair.iter_mut().zip([z0, z1]) {
+            *a = (*a + (std * z as f32).clamp(-clip, clip)).clamp(-1.0, 1.0);
+        }
     }
 }
 

@@ -170,7 +170,7 @@ fn losses_match_the_reference() {
     let b = random_batch(N, D, 9, 4);
     let before_online = f64s(m.params());
     let before_target = f64s(m.target_params());
-    let stats = m.update(&b).unwrap();
+    let stats = m.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
     let gamma = m.config().gamma;
     for i in 0..N {
         let want = ref_critic_loss(m.layout(), &before_online, &before_target, &b, gamma, i);
@@ -182,7 +182,7 @@ fn losses_match_the_reference() {
     mixed[al..].copy_from_slice(&f64s(&m.params()[al..]));
     for i in 0..N {
         let want = ref_actor_loss(m.layout(), &mixed, &b, 0.1, i);
-        assert_close(stats.actor_loss[i] as f64, want, 1e-5, 1e-4, "actor loss");
+        assert_close(stats.actor_loss.as_ref().unwrap()[i] as f64, want, 1e-5, 1e-4, "actor loss");
     }
 }
 
@@ -206,7 +206,7 @@ fn check_gradients(bs: usize, stride: usize) {
     let online = f64s(m.params());
     let target = f64s(m.target_params());
     let gamma = m.config().gamma;
-    m.critic_grads(&b).unwrap();
+    m.critic_grads(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
     m.actor_grads(&b).unwrap();
     let h = 1e-6;
     let critic_total = |p: &[f64]| (0..N).map(|i| ref_critic_loss(&l, p, &target, &b, gamma, i)).sum::<f64>();
@@ -232,7 +232,7 @@ fn a_critic_step_reduces_the_critic_loss_on_a_fixed_batch() {
     let b = random_batch(N, D, 32, 8);
     let target = f64s(m.target_params());
     let gamma = m.config().gamma;
-    let before = m.update(&b).unwrap().critic_loss;
+    let before = m.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap().critic_loss;
     let after = f64s(m.params());
     for (i, &l_before) in before.iter().enumerate() {
         let l_after = ref_critic_loss(m.layout(), &after, &target, &b, gamma, i);
@@ -248,7 +248,7 @@ fn soft_update_is_eq_10() {
     let mut m = learner(9);
     let b = random_batch(N, D, 8, 10);
     let t0 = m.target_params().to_vec();
-    m.update(&b).unwrap();
+    m.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
     let tau = m.config().tau as f32;
     for ((&t1, &t0), &s) in m.target_params().iter().zip(&t0).zip(m.params()) {
         assert_eq!(t1, t0 + tau * (s - t0));
@@ -270,7 +270,7 @@ fn same_seed_same_batches_same_bytes() {
         let mut stats = Vec::new();
         for _ in 0..20 {
             rb.sample_into(&mut batch, &mut rng).unwrap();
-            stats.push(m.update(&batch).unwrap());
+            stats.push(m.update(&batch, &mut ChaCha8Rng::seed_from_u64(0)).unwrap());
         }
         (m, stats)
     };
@@ -291,7 +291,7 @@ fn clone_is_deep_and_learner_is_send() {
     assert_send_sync::<Maddpg>();
     let mut a = learner(13);
     let b = a.clone();
-    a.update(&random_batch(N, D, 4, 14)).unwrap();
+    a.update(&random_batch(N, D, 4, 14), &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
     assert_ne!(a.params(), b.params());
     assert_eq!(b.params(), learner(13).params());
 }
@@ -351,9 +351,9 @@ fn non_finite_reward_stops_the_update_naming_the_loss() {
     let mut m = learner(19);
     let mut b = random_batch(N, D, 4, 20);
     b.rew[N * 4 - 1] = f32::NAN;
-    let err = m.update(&b).unwrap_err().to_string();
+    let err = m.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap_err().to_string();
     assert_eq!(err, "non-finite critic loss at update 0 (agent 1)");
-    assert!(m.update(&random_batch(3, D, 4, 0)).is_err(), "wrong N is an error");
+    assert!(m.update(&random_batch(3, D, 4, 0), &mut ChaCha8Rng::seed_from_u64(0)).is_err(), "wrong N is an error");
 }
 
 #[test]
@@ -363,11 +363,11 @@ fn a_frozen_actor_does_not_move_while_the_critic_learns() {
     let actor_len = m.layout().actor_len;
     let before = m.params().to_vec();
     m.set_actor_frozen(true);
-    m.update(&b).unwrap();
+    m.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
     assert_eq!(&m.params()[..actor_len], &before[..actor_len], "actor weights moved while frozen");
     assert_ne!(&m.params()[actor_len..], &before[actor_len..], "the critic did not learn");
     m.set_actor_frozen(false);
-    m.update(&b).unwrap();
+    m.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
     assert_ne!(&m.params()[..actor_len], &before[..actor_len], "released, the actor learns again");
 }
 
@@ -377,16 +377,157 @@ fn lr_scale_zero_freezes_everything_and_one_is_the_configured_rate() {
     let mut m = learner(3);
     let before = m.params().to_vec();
     m.set_lr_scale(0.0);
-    m.update(&b).unwrap();
+    m.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
     assert_eq!(m.params(), &before[..], "lr scale 0 moved the weights");
     // Scale 1 is bit for bit the unscaled learner; scale 0.5 is a different, smaller step.
     let (mut a, mut c, mut h) = (learner(3), learner(3), learner(3));
     c.set_lr_scale(1.0);
     h.set_lr_scale(0.5);
-    a.update(&b).unwrap();
-    c.update(&b).unwrap();
-    h.update(&b).unwrap();
+    a.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
+    c.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
+    h.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
     assert_eq!(a.params(), c.params());
     let step = |m: &Maddpg| m.params().iter().zip(&before).map(|(x, y)| (x - y).abs() as f64).sum::<f64>();
     assert!(step(&h) > 0.0 && step(&h) < step(&a), "half rate: {} vs {}", step(&h), step(&a));
+}
+
+// ---------- twin critics, target smoothing, policy delay (MATD3) ----------
+
+fn twin_cfg() -> MaddpgConfig {
+    MaddpgConfig { twin_critics: true, ..cfg() }
+}
+
+fn twin_learner(seed: u64) -> Maddpg {
+    twin_cfg().init(N, D, &mut ChaCha8Rng::seed_from_u64(seed)).unwrap()
+}
+
+/// Loss of critic `k` of agent `i` (stack slice `k * N + i`) against the clipped double-Q target
+/// `r_i + gamma min(Q'_i, Q'_{N+i})`, from the equations.
+fn ref_twin_critic_loss(
+    l: &ParamLayout,
+    online: &[f64],
+    target: &[f64],
+    b: &Batch,
+    gamma: f64,
+    i: usize,
+    k: usize,
+) -> f64 {
+    let n = l.n_agents;
+    let mut total = 0.0;
+    for row in 0..b.len() {
+        let nobs: Vec<Vec<f64>> = (0..n).map(|j| next_obs_of(b, j, row)).collect();
+        let nact: Vec<Vec<f64>> =
+            (0..n).map(|j| mlp(l, target, 0, j, &nobs[j]).iter().map(|v| v.tanh()).collect()).collect();
+        let xn = joint(&nobs, &nact);
+        let q_min = mlp(l, target, ix::CRITIC, i, &xn)[0].min(mlp(l, target, ix::CRITIC, n + i, &xn)[0]);
+        let y = b.rew[i * b.len() + row] as f64 + gamma * q_min;
+        let obs: Vec<Vec<f64>> = (0..n).map(|j| obs_of(b, j, row)).collect();
+        let act: Vec<Vec<f64>> = (0..n).map(|j| act_of(b, j, row)).collect();
+        let q = mlp(l, online, ix::CRITIC, k * n + i, &joint(&obs, &act))[0];
+        total += (q - y) * (q - y);
+    }
+    total / b.len() as f64
+}
+
+#[test]
+fn twin_critics_regress_onto_the_smaller_target_critic() {
+    let mut m = twin_learner(21);
+    // Make the two critics differ (they start from independent draws; the targets are copies).
+    let b = random_batch(N, D, 9, 22);
+    let (online, target) = (f64s(m.params()), f64s(m.target_params()));
+    assert_eq!(m.layout().specs[ix::C_W1].shape[0], 2 * N);
+    let stats = m.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
+    let gamma = m.config().gamma;
+    for i in 0..N {
+        let want =
+            (0..2).map(|k| ref_twin_critic_loss(m.layout(), &online, &target, &b, gamma, i, k)).sum::<f64>() / 2.0;
+        assert_close(stats.critic_loss[i] as f64, want, 1e-5, 1e-4, "twin critic loss");
+        // A min over two different critics is not what either one alone gives.
+        let one = ref_critic_loss(m.layout(), &online, &target, &b, gamma, i);
+        assert!((want - one).abs() > 1e-6, "agent {i}: the min made no difference");
+    }
+    // The actors follow the first critic of each agent.
+    let mut mixed = online.clone();
+    let al = m.layout().actor_len;
+    mixed[al..].copy_from_slice(&f64s(&m.params()[al..]));
+    for i in 0..N {
+        let want = ref_actor_loss(m.layout(), &mixed, &b, 0.1, i);
+        assert_close(stats.actor_loss.as_ref().unwrap()[i] as f64, want, 1e-5, 1e-4, "actor loss (twin)");
+    }
+}
+
+#[test]
+fn twin_gradients_match_finite_differences() {
+    let mut m = twin_learner(23);
+    let b = random_batch(N, D, CHUNK_ROWS + 5, 24);
+    let l = m.layout().clone();
+    let (online, target) = (f64s(m.params()), f64s(m.target_params()));
+    let gamma = m.config().gamma;
+    m.critic_grads(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
+    m.actor_grads(&b).unwrap();
+    let h = 1e-6;
+    let critic_total = |p: &[f64]| {
+        (0..N)
+            .flat_map(|i| (0..2).map(move |k| (i, k)))
+            .map(|(i, k)| ref_twin_critic_loss(&l, p, &target, &b, gamma, i, k))
+            .sum::<f64>()
+    };
+    let actor_total = |p: &[f64]| (0..N).map(|i| ref_actor_loss(&l, p, &b, 0.1, i)).sum::<f64>();
+    for (si, s) in l.specs.iter().enumerate() {
+        for j in (s.offset..s.offset + s.len).step_by(7) {
+            let f: &dyn Fn(&[f64]) -> f64 = if si >= ix::CRITIC { &critic_total } else { &actor_total };
+            let (mut pp, mut pm) = (online.clone(), online.clone());
+            pp[j] += h;
+            pm[j] -= h;
+            let fd = (f(&pp) - f(&pm)) / (2.0 * h);
+            assert_close(m.grads[j] as f64, fd, 2e-5, 1e-3, &format!("d loss / d {}[{}]", s.name, j - s.offset));
+        }
+    }
+}
+
+#[test]
+fn policy_delay_moves_actors_and_targets_on_every_dth_update_only() {
+    let mut m = MaddpgConfig { policy_delay: 2, ..twin_cfg() }.init(N, D, &mut ChaCha8Rng::seed_from_u64(25)).unwrap();
+    let b = random_batch(N, D, 8, 26);
+    let al = m.layout().actor_len;
+    let mut rng = ChaCha8Rng::seed_from_u64(0);
+    let a0 = m.params()[..al].to_vec();
+    assert!(m.update(&b, &mut rng).unwrap().actor_loss.is_some(), "update 0 moves the actors");
+    let (a1, c1, t1) = (m.params()[..al].to_vec(), m.params()[al..].to_vec(), m.target_params().to_vec());
+    assert_ne!(a0, a1);
+    let s = m.update(&b, &mut rng).unwrap();
+    assert!(s.actor_loss.is_none(), "update 1 is critic-only");
+    assert_eq!(m.params()[..al], a1[..], "actors unchanged");
+    assert_eq!(m.target_params(), &t1[..], "targets unchanged");
+    assert_ne!(m.params()[al..], c1[..], "critics moved");
+    assert!(m.update(&b, &mut rng).unwrap().actor_loss.is_some(), "update 2 moves the actors again");
+    assert_ne!(m.params()[..al], a1[..]);
+}
+
+#[test]
+fn target_smoothing_is_clipped_seeded_and_off_by_default() {
+    let b = random_batch(N, D, 16, 28);
+    let loss = |cfg: MaddpgConfig, seed: u64| {
+        let mut m = cfg.init(N, D, &mut ChaCha8Rng::seed_from_u64(27)).unwrap();
+        m.update(&b, &mut ChaCha8Rng::seed_from_u64(seed)).unwrap().critic_loss
+    };
+    let plain = loss(cfg(), 0);
+    let noisy = MaddpgConfig { target_noise: 0.2, ..cfg() };
+    assert_eq!(loss(noisy.clone(), 1), loss(noisy.clone(), 1), "seeded");
+    assert_ne!(loss(noisy.clone(), 1), plain, "the noise reaches the TD target");
+    assert_ne!(loss(noisy.clone(), 1), loss(noisy.clone(), 2));
+    // Clip 0 leaves nothing of the noise: the plain target, bit for bit.
+    assert_eq!(loss(MaddpgConfig { target_noise_clip: 0.0, ..noisy }, 1), plain);
+    // Without target noise the rng is not drawn from.
+    let mut m = learner(27);
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    m.update(&b, &mut rng).unwrap();
+    assert_eq!(rng.random::<u64>(), ChaCha8Rng::seed_from_u64(3).random::<u64>());
+}
+
+#[test]
+fn twin_config_and_parameters_must_agree() {
+    let one = learner(29);
+    let err = Maddpg::from_checkpoint(&twin_cfg(), one.to_checkpoint()).unwrap_err().to_string();
+    assert!(err.contains("twin-critics"), "{err}");
 }

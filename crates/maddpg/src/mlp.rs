@@ -25,12 +25,25 @@ pub(crate) struct Fwd {
 }
 
 impl Net {
-    /// Tensors of the net whose first spec (its `fc1.bias`) is `specs[first]`, copied from `flat`.
+    /// Tensors of the net whose first spec (its `fc1.bias`) is `specs[first]`, copied from `flat`:
+    /// the whole stack (`N` actors, or `K * N` critics).
     pub fn from_flat(layout: &ParamLayout, flat: &[f32], first: usize, dev: &Device) -> Result<Self> {
-        let n = layout.n_agents;
+        Self::from_flat_stack(layout, flat, first, layout.specs[first].shape[0], dev)
+    }
+
+    /// The same with only the first `stack` slices of each tensor (e.g. the first `N` of the
+    /// `2N` twin critics: the ones the actors follow).
+    pub fn from_flat_stack(
+        layout: &ParamLayout,
+        flat: &[f32],
+        first: usize,
+        stack: usize,
+        dev: &Device,
+    ) -> Result<Self> {
+        let n = stack;
         let mk = |i: usize| -> Result<Tensor> {
             let s = &layout.specs[i];
-            let data = &flat[s.offset..s.offset + s.len];
+            let data = &flat[s.offset..s.offset + n * s.per_agent];
             let t = match s.shape.as_slice() {
                 [_, out] => Tensor::from_slice(data, (n, 1, *out), dev)?,
                 [_, fan_in, out] => Tensor::from_slice(data, (n, *fan_in, *out), dev)?,

@@ -20,7 +20,7 @@ pub struct ParamSpec {
     pub shape: Vec<usize>,
     /// Offset in the flat vector.
     pub offset: usize,
-    /// Number of floats (`N * per_agent`).
+    /// Number of floats (`stack * per_agent`, the stack `N`, or `K * N` for critics).
     pub len: usize,
     /// Floats per agent.
     pub per_agent: usize,
@@ -56,6 +56,10 @@ pub struct ParamLayout {
     pub obs_dim: usize,
     /// Hidden units `H`.
     pub hidden: usize,
+    /// Critics per agent `K`: 1 (MADDPG) or 2 (twin critics, MATD3). The critic tensors stack
+    /// `K * N` critics: agent `i`'s are slices `i` and `N + i`, so the first `N` slices are the
+    /// one-critic layout and the actors' gradient always goes through those.
+    pub critics_per_agent: usize,
     /// The tensors, in sorted name order.
     pub specs: Vec<ParamSpec>,
     /// Floats of all actor tensors (they come first).
@@ -67,6 +71,13 @@ pub struct ParamLayout {
 impl ParamLayout {
     /// Layout of `n_agents` actors `D -> H -> H -> 2` and critics `N*D + N*2 -> H -> H -> 1`.
     pub fn new(n_agents: usize, obs_dim: usize, hidden: usize) -> Self {
+        Self::with_critics(n_agents, obs_dim, hidden, 1)
+    }
+
+    /// The same with `critics_per_agent` critics per agent (1 or 2), stacked `[K * N, ...]`.
+    /// With `K = 1` it is [`ParamLayout::new`] float for float, so one-critic checkpoints and
+    /// every run made before twin critics are unchanged.
+    pub fn with_critics(n_agents: usize, obs_dim: usize, hidden: usize, critics_per_agent: usize) -> Self {
         let (n, d, h) = (n_agents, obs_dim, hidden);
         let c = n * d + n * ACT_DIM;
         let layers = [("actor", [(d, h), (h, h), (h, ACT_DIM)]), ("critic", [(c, h), (h, h), (h, 1)])];
@@ -74,26 +85,27 @@ impl ParamLayout {
         let mut offset = 0;
         let mut actor_len = 0;
         for (net, dims) in layers {
+            let stack = if net == "critic" { critics_per_agent * n } else { n };
             for (l, (fan_in, out)) in dims.into_iter().enumerate() {
                 for (kind, shape, per_agent) in
-                    [("bias", vec![n, out], out), ("weight", vec![n, fan_in, out], fan_in * out)]
+                    [("bias", vec![stack, out], out), ("weight", vec![stack, fan_in, out], fan_in * out)]
                 {
                     specs.push(ParamSpec {
                         name: format!("{net}.fc{}.{kind}", l + 1),
                         shape,
                         offset,
-                        len: n * per_agent,
+                        len: stack * per_agent,
                         per_agent,
                         fan_in,
                     });
-                    offset += n * per_agent;
+                    offset += stack * per_agent;
                 }
             }
             if net == "actor" {
                 actor_len = offset;
             }
         }
-        Self { n_agents, obs_dim, hidden, specs, actor_len, total_len: offset }
+        Self { n_agents, obs_dim, hidden, critics_per_agent, specs, actor_len, total_len: offset }
     }
 
     /// Critic input width `N*D + N*2`.
@@ -143,6 +155,18 @@ mod tests {
         // Per agent: actor 17*64+64 + 64*64+64 + 64*2+2, critic 57*64+64 + 64*64+64 + 64+1.
         assert_eq!(l.actor_len, 3 * (17 * 64 + 64 + 64 * 64 + 64 + 128 + 2));
         assert_eq!(l.total_len - l.actor_len, 3 * (57 * 64 + 64 + 64 * 64 + 64 + 65));
+    }
+
+    #[test]
+    fn twin_layout_stacks_2n_critics_after_the_same_actors() {
+        let one = ParamLayout::new(3, 17, 64);
+        let two = ParamLayout::with_critics(3, 17, 64, 2);
+        assert_eq!(two.actor_len, one.actor_len);
+        assert_eq!(two.specs[ix::C_W1].shape, vec![6, 3 * 17 + 6, 64]);
+        assert_eq!(two.total_len - two.actor_len, 2 * (one.total_len - one.actor_len));
+        // The first N critic slices sit where the one-critic layout has its critics' first floats.
+        assert_eq!(two.specs[ix::CRITIC].offset, one.specs[ix::CRITIC].offset);
+        assert_eq!(ParamLayout::with_critics(3, 17, 64, 1), one);
     }
 
     #[test]

@@ -37,7 +37,7 @@ fn main() {
     let n_actor = m.layout().actor_len;
     let mut full = m.params().to_vec();
     let cfg = EvalConfig::default();
-    let mut eval = |m: &Maddpg, env: &mut chrono_env::Env| {
+    let eval = |m: &Maddpg, env: &mut chrono_env::Env| {
         let mut p = m.actor_snapshot();
         evaluate(env, &[t], &mut p, &cfg).unwrap().mean
     };

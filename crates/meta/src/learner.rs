@@ -150,7 +150,8 @@ impl Collect<'_> {
             self.maddpg.set_lr_scale(s.lr_scale(*self.env_steps));
             for _ in 0..s.updates {
                 self.replay.sample_into(self.batch, self.replay_rng)?;
-                let stats = match self.maddpg.update(self.batch) {
+                // The replay stream also draws TD3's target-action noise (none by default).
+                let stats = match self.maddpg.update(self.batch, self.replay_rng) {
                     Ok(s) => s,
                     // The learner's own check (a loss or gradient): say where in training.
                     Err(chrono_maddpg::Error::NonFinite { what, agent, update }) => {
@@ -159,7 +160,8 @@ impl Collect<'_> {
                     }
                     Err(e) => return Err(e.into()),
                 };
-                for (i, (c, a)) in stats.critic_loss.iter().zip(&stats.actor_loss).enumerate() {
+                for (i, c) in stats.critic_loss.iter().enumerate() {
+                    let a = stats.actor_loss.as_ref().map_or(0.0, |a| a[i]);
                     if !c.is_finite() || !a.is_finite() {
                         let which = if c.is_finite() { "actor" } else { "critic" };
                         let what = format!("{which} loss of agent {i} (update {})", self.maddpg.updates());
