@@ -13,13 +13,17 @@ impl Reporter for Rows {
 }
 
 fn run(method: Method, threads: usize, seed: u64) -> (Vec<f32>, Vec<(u64, u64, u64, u64)>) {
+    run_k(method, threads, seed, 1)
+}
+
+fn run_k(method: Method, threads: usize, seed: u64, inner: u64) -> (Vec<f32>, Vec<(u64, u64, u64, u64)>) {
     let cfg = MaddpgConfig { hidden: 8, batch_size: 16, ..Default::default() };
     let env = EnvConfig::default().init(Task::from_index(3, 0).unwrap()).unwrap();
     let maddpg = cfg.init(3, env.obs_dim(), &mut stream(seed, Stream::Init, 0)).unwrap();
     let learner =
         Learner::new(maddpg, Schedule { warmup: 30, update_every: 3, updates: 2, ..Schedule::default() }).unwrap();
     let tasks: Vec<Task> = (0..4).map(|t| Task::from_index(3, t).unwrap()).collect();
-    let pc = PretrainConfig { epochs: 8, eval_every: 4, threads, ..Default::default() };
+    let pc = PretrainConfig { epochs: 8, eval_every: 4, threads, inner_episodes: inner, ..Default::default() };
     let mut rows = Rows(Vec::new());
     let p = pretrain(
         method,
@@ -45,6 +49,19 @@ fn meta_is_the_same_on_one_thread_and_on_many() {
     assert_eq!(one.1.len(), 3, "rows at epochs 0, 4, 8");
     assert_eq!(one.1[2].1, 8 * 3 * 25, "env steps of 8 epochs x 3 tasks");
     assert!(one.1[2].2 > 0, "inner loops updated");
+}
+
+#[test]
+fn longer_inner_loops_see_k_episodes_per_task_for_meta_and_dr_alike() {
+    let meta = run_k(Method::Meta, 2, 3, 3);
+    assert_eq!(meta, run_k(Method::Meta, 1, 3, 3), "thread count still does not matter");
+    assert_eq!(meta.1[2].1, 8 * 3 * 3 * 25, "8 epochs x 3 tasks x 3 episodes x 25 steps");
+    let dr = run_k(Method::Dr, 1, 3, 3);
+    assert_eq!(dr.1[2].1, meta.1[2].1, "DR gets the same env steps");
+    assert!(meta.1[2].2 > run(Method::Meta, 1, 3).1[2].2, "more updates per inner loop");
+    assert_ne!(meta.0, run(Method::Meta, 1, 3).0);
+    let e = PretrainConfig { inner_episodes: 0, ..Default::default() }.validate(4).unwrap_err().to_string();
+    assert!(e.contains("pretrain.inner-episodes"), "{e}");
 }
 
 #[test]

@@ -57,6 +57,12 @@ pub struct PretrainConfig {
     pub epochs: u64,
     /// Tasks drawn (without replacement) per epoch. Default 3 (paper 4.3).
     pub tasks_per_epoch: usize,
+    /// Exploring episodes (with their updates) per chosen task per epoch: META's inner loop
+    /// length, and DR's episodes per chosen task so both see the same data. Default 1 (paper
+    /// Algorithm 1: one trajectory per task). Reptile with more inner steps is further from
+    /// plain joint training (Nichol et al. 2018, section 5); keep epochs x this constant to keep
+    /// the env-step budget.
+    pub inner_episodes: u64,
     /// Epochs between evaluation rows (one is also written before training). Default 25 (paper 4.3).
     pub eval_every: u64,
     /// META: eq. 11's sum or the Reptile code's mean. Default sum (the paper).
@@ -81,6 +87,7 @@ impl Default for PretrainConfig {
         PretrainConfig {
             epochs: 10_000,
             tasks_per_epoch: 3,
+            inner_episodes: 1,
             eval_every: 25,
             form: Form::Sum,
             eps: EpsSchedule { start: 0.3, end: 0.0 },
@@ -103,6 +110,12 @@ impl PretrainConfig {
             format!("must be between 1 and {n_train} (the number of training tasks)"),
         )?;
         check(self.eval_every >= 1, "pretrain.eval-every", self.eval_every, "must be at least 1")?;
+        check(
+            (1..=1000).contains(&self.inner_episodes),
+            "pretrain.inner-episodes",
+            self.inner_episodes,
+            "must be between 1 and 1000",
+        )?;
         for (f, v) in [("pretrain.eps.start", self.eps.start), ("pretrain.eps.end", self.eps.end)] {
             check(v.is_finite() && (0.0..=10.0).contains(&v), f, v, "must be between 0 and 10")?;
         }
@@ -211,7 +224,9 @@ pub fn pretrain_from(
                 let slot = &mut slots[0];
                 for &t in &chosen {
                     envs[0].set_task(tasks[t])?;
-                    slot.learner.train_episode(&mut envs[0], &mut rollouts[0], &mut slot.rngs)?;
+                    for _ in 0..cfg.inner_episodes {
+                        slot.learner.train_episode(&mut envs[0], &mut rollouts[0], &mut slot.rngs)?;
+                    }
                 }
                 *theta = slot.learner.maddpg.clone();
             }
@@ -228,7 +243,7 @@ pub fn pretrain_from(
                     s.learner.maddpg.write_actor_snapshot(&mut s.learner.policy)?;
                     envs[t].set_task(tasks[t])?;
                 }
-                run_inner_loops(slots, &mut envs, &mut rollouts, &chosen, cfg.threads)?;
+                run_inner_loops(slots, &mut envs, &mut rollouts, &chosen, cfg.inner_episodes, cfg.threads)?;
                 let phis: Vec<&[f32]> = chosen.iter().map(|&t| slots[t].learner.maddpg.params()).collect();
                 let eps = cfg.eps.at(epoch, cfg.epochs);
                 meta_step(theta.params_mut(), &phis, eps, cfg.form);
@@ -258,13 +273,14 @@ pub fn pretrain_from(
     Ok(last)
 }
 
-/// One exploring episode (with its inner updates) for each chosen slot, on up to `threads`
-/// threads. Slots are independent, so the result is the same for any thread count.
+/// `episodes` exploring episodes (with their inner updates) for each chosen slot, on up to
+/// `threads` threads. Slots are independent, so the result is the same for any thread count.
 fn run_inner_loops(
     slots: &mut [Slot],
     envs: &mut [Env],
     rollouts: &mut [Rollout],
     chosen: &[usize],
+    episodes: u64,
     threads: usize,
 ) -> Result<()> {
     let threads = if threads == 0 { chosen.len() } else { threads.min(chosen.len()) };
@@ -278,7 +294,9 @@ fn run_inner_loops(
         .collect();
     if threads <= 1 {
         for (s, env, rollout) in work {
-            s.learner.train_episode(env, rollout, &mut s.rngs)?;
+            for _ in 0..episodes {
+                s.learner.train_episode(env, rollout, &mut s.rngs)?;
+            }
         }
         return Ok(());
     }
@@ -289,7 +307,9 @@ fn run_inner_loops(
             .map(|group| {
                 scope.spawn(move || -> Result<()> {
                     for (s, env, rollout) in group.iter_mut() {
-                        s.learner.train_episode(env, rollout, &mut s.rngs)?;
+                        for _ in 0..episodes {
+                            s.learner.train_episode(env, rollout, &mut s.rngs)?;
+                        }
                     }
                     Ok(())
                 })
