@@ -30,6 +30,20 @@ declare -A V=(
   [actor3e-4-critic1e-3-team]="finetune.actor-lr=3e-4,finetune.critic-lr=1e-3,schedule.reward=team"
   [actor1e-4-critic3e-3-team]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team"
   [actor3e-5-critic1e-3-team]="finetune.actor-lr=3e-5,finetune.critic-lr=1e-3,schedule.reward=team"
+  [plus]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team"
+  [plus-utd1]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,schedule.update-every=1"
+  [plus-utd2]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,schedule.update-every=1,schedule.updates=2"
+  [plus-utd4]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,schedule.update-every=1,schedule.updates=4"
+  [actor3e-4-critic1e-2-team-utd1]="finetune.actor-lr=3e-4,finetune.critic-lr=1e-2,schedule.reward=team,schedule.update-every=1"
+  [plus-tau1e-3]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,maddpg.tau=0.001"
+  [plus-tau3e-3]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,maddpg.tau=0.003"
+  [plus-smooth]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,maddpg.target-noise=0.2"
+  [plus-delay2]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,maddpg.policy-delay=2"
+  [plus-smooth-delay2]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,maddpg.target-noise=0.2,maddpg.policy-delay=2"
+  [plus-tau3e-2]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,maddpg.tau=0.03"
+  [plus-tau1e-1]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,maddpg.tau=0.1"
+  [plus-critic4x]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,schedule.update-every=1,maddpg.policy-delay=4"
+  [plus-critic2x]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,schedule.update-every=2,maddpg.policy-delay=2"
 )
 variants=("$@")
 [ ${#variants[@]} -gt 0 ] || variants=(paper lr1e-3 lr3e-4 lr1e-4 decay lr1e-3-decay lr3e-4-decay actor1e-4-critic1e-3 critic-warmup lr1e-3-noise0.05)
