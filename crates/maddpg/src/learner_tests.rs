@@ -176,12 +176,17 @@ fn losses_match_the_reference() {
         let want = ref_critic_loss(m.layout(), &before_online, &before_target, &b, gamma, i);
         assert_close(stats.critic_loss[i] as f64, want, 1e-5, 1e-4, "critic loss");
     }
-    // The actor loss is evaluated with the critic after its step and the actor before its step.
-    let mut mixed = before_online.clone();
+    assert_actor_loss_matches(&m, &before_online, &stats, &b);
+}
+
+/// The actor loss of `stats` is the reference's, evaluated with the critics after their step
+/// (`m`'s) and the actors before theirs (`before_online`'s).
+fn assert_actor_loss_matches(m: &Maddpg, before_online: &[f64], stats: &UpdateStats, b: &Batch) {
+    let mut mixed = before_online.to_vec();
     let al = m.layout().actor_len;
     mixed[al..].copy_from_slice(&f64s(&m.params()[al..]));
     for i in 0..N {
-        let want = ref_actor_loss(m.layout(), &mixed, &b, 0.1, i);
+        let want = ref_actor_loss(m.layout(), &mixed, b, 0.1, i);
         assert_close(stats.actor_loss.as_ref().unwrap()[i] as f64, want, 1e-5, 1e-4, "actor loss");
     }
 }
@@ -200,21 +205,26 @@ fn chunked_gradients_match_finite_differences_past_chunk_boundaries() {
 /// Analytic gradients of both losses at batch size `bs` against central differences of the
 /// f64 reference, for every `stride`-th parameter.
 fn check_gradients(bs: usize, stride: usize) {
-    let mut m = learner(5);
+    let m = learner(5);
     let b = random_batch(N, D, bs, 6);
+    let (l, target, gamma) = (m.layout().clone(), f64s(m.target_params()), m.config().gamma);
+    let critic_total = |p: &[f64]| (0..N).map(|i| ref_critic_loss(&l, p, &target, &b, gamma, i)).sum::<f64>();
+    assert_gradients_match(m, &b, &critic_total, stride);
+}
+
+/// `m`'s analytic gradients on `b` against central differences of `critic_total` (critic
+/// tensors) and of the reference actor loss (actor tensors), every `stride`-th parameter.
+fn assert_gradients_match(mut m: Maddpg, b: &Batch, critic_total: &dyn Fn(&[f64]) -> f64, stride: usize) {
     let l = m.layout().clone();
     let online = f64s(m.params());
-    let target = f64s(m.target_params());
-    let gamma = m.config().gamma;
-    m.critic_grads(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
-    m.actor_grads(&b).unwrap();
+    m.critic_grads(b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
+    m.actor_grads(b).unwrap();
     let h = 1e-6;
-    let critic_total = |p: &[f64]| (0..N).map(|i| ref_critic_loss(&l, p, &target, &b, gamma, i)).sum::<f64>();
-    let actor_total = |p: &[f64]| (0..N).map(|i| ref_actor_loss(&l, p, &b, 0.1, i)).sum::<f64>();
+    let actor_total = |p: &[f64]| (0..N).map(|i| ref_actor_loss(&l, p, b, 0.1, i)).sum::<f64>();
     let mut checked = 0;
     for (si, s) in l.specs.iter().enumerate() {
         for j in (s.offset..s.offset + s.len).step_by(stride) {
-            let f: &dyn Fn(&[f64]) -> f64 = if si >= ix::CRITIC { &critic_total } else { &actor_total };
+            let f: &dyn Fn(&[f64]) -> f64 = if si >= ix::CRITIC { critic_total } else { &actor_total };
             let (mut pp, mut pm) = (online.clone(), online.clone());
             pp[j] += h;
             pm[j] -= h;
@@ -446,43 +456,23 @@ fn twin_critics_regress_onto_the_smaller_target_critic() {
         let one = ref_critic_loss(m.layout(), &online, &target, &b, gamma, i);
         assert!((want - one).abs() > 1e-6, "agent {i}: the min made no difference");
     }
-    // The actors follow the first critic of each agent.
-    let mut mixed = online.clone();
-    let al = m.layout().actor_len;
-    mixed[al..].copy_from_slice(&f64s(&m.params()[al..]));
-    for i in 0..N {
-        let want = ref_actor_loss(m.layout(), &mixed, &b, 0.1, i);
-        assert_close(stats.actor_loss.as_ref().unwrap()[i] as f64, want, 1e-5, 1e-4, "actor loss (twin)");
-    }
+    // The actors follow the first critic of each agent (the reference reads stack slice i).
+    assert_actor_loss_matches(&m, &online, &stats, &b);
 }
 
 #[test]
 fn twin_gradients_match_finite_differences() {
-    let mut m = twin_learner(23);
+    let m = twin_learner(23);
     let b = random_batch(N, D, CHUNK_ROWS + 5, 24);
-    let l = m.layout().clone();
-    let (online, target) = (f64s(m.params()), f64s(m.target_params()));
-    let gamma = m.config().gamma;
-    m.critic_grads(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
-    m.actor_grads(&b).unwrap();
-    let h = 1e-6;
+    let (l, target, gamma) = (m.layout().clone(), f64s(m.target_params()), m.config().gamma);
+    // The gradient is that of the sum of all 2N critics' losses.
     let critic_total = |p: &[f64]| {
         (0..N)
             .flat_map(|i| (0..2).map(move |k| (i, k)))
             .map(|(i, k)| ref_twin_critic_loss(&l, p, &target, &b, gamma, i, k))
             .sum::<f64>()
     };
-    let actor_total = |p: &[f64]| (0..N).map(|i| ref_actor_loss(&l, p, &b, 0.1, i)).sum::<f64>();
-    for (si, s) in l.specs.iter().enumerate() {
-        for j in (s.offset..s.offset + s.len).step_by(7) {
-            let f: &dyn Fn(&[f64]) -> f64 = if si >= ix::CRITIC { &critic_total } else { &actor_total };
-            let (mut pp, mut pm) = (online.clone(), online.clone());
-            pp[j] += h;
-            pm[j] -= h;
-            let fd = (f(&pp) - f(&pm)) / (2.0 * h);
-            assert_close(m.grads[j] as f64, fd, 2e-5, 1e-3, &format!("d loss / d {}[{}]", s.name, j - s.offset));
-        }
-    }
+    assert_gradients_match(m, &b, &critic_total, 7);
 }
 
 #[test]
