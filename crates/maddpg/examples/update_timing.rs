@@ -3,6 +3,9 @@
 //!
 //! `RAYON_NUM_THREADS=1 CANDLE_NUM_THREADS=1 cargo run --release -p chrono-maddpg \
 //!  --example update_timing -- [obs_dim] [batch...]`
+//!
+//! `MATD3=1` times the MATD3 learner of configs/matd3.toml instead (twin critics, target noise
+//! 0.2, policy delay 2).
 
 use std::time::Instant;
 
@@ -15,9 +18,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let d = args.first().copied().unwrap_or(18);
     let batches: Vec<usize> = if args.len() > 1 { args[1..].to_vec() } else { vec![32, 64, 256, 1024] };
     let n = 3;
+    let matd3 = std::env::var("MATD3").is_ok_and(|v| v == "1");
+    let cfg = if matd3 {
+        MaddpgConfig { twin_critics: true, target_noise: 0.2, policy_delay: 2, tau: 0.001, ..Default::default() }
+    } else {
+        MaddpgConfig::default()
+    };
     for b in batches {
         let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let mut learner = MaddpgConfig::default().init(n, d, &mut rng)?;
+        let mut learner = cfg.init(n, d, &mut rng)?;
         let mut u = |len: usize| -> Vec<f32> { (0..len).map(|_| rng.random_range(-1.0..1.0)).collect() };
         let data: Vec<Batch> = (0..4)
             .map(|_| Batch::from_rows(n, d, &u(b * n * d), &u(b * n * 2), &u(b * n), &u(b * n * d)))
@@ -28,13 +37,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             learner.update(&data[k % 4], &mut ChaCha8Rng::seed_from_u64(0))?;
         }
         let mut times = Vec::with_capacity(reps);
+        let mut noise = ChaCha8Rng::seed_from_u64(1);
         for k in 0..reps {
             let t = Instant::now();
-            learner.update(&data[k % 4], &mut ChaCha8Rng::seed_from_u64(0))?;
+            learner.update(&data[k % 4], &mut noise)?;
             times.push(t.elapsed().as_secs_f64() * 1e3);
         }
         times.sort_by(f64::total_cmp);
-        println!("n=3 obs={d} batch={b}: min {:.3} ms  median {:.3} ms  ({reps} updates)", times[0], times[reps / 2]);
+        let what = if matd3 { "MATD3" } else { "MADDPG" };
+        println!("{what} n=3 obs={d} batch={b}: min {:.3} ms  median {:.3} ms  ({reps} updates)", times[0], times[reps / 2]);
     }
     Ok(())
 }
