@@ -45,7 +45,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         times.sort_by(f64::total_cmp);
         let what = if matd3 { "MATD3" } else { "MADDPG" };
-        println!("{what} n=3 obs={d} batch={b}: min {:.3} ms  median {:.3} ms  ({reps} updates)", times[0], times[reps / 2]);
+        println!(
+            "{what} n=3 obs={d} batch={b}: min {:.3} ms  median {:.3} ms  ({reps} updates)",
+            times[0],
+            times[reps / 2]
+        );
     }
     Ok(())
 }
