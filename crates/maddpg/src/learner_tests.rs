@@ -71,16 +71,35 @@ fn joint(obs: &[Vec<f64>], act: &[Vec<f64>]) -> Vec<f64> {
 }
 
 fn ref_critic_loss(l: &ParamLayout, online: &[f64], target: &[f64], b: &Batch, gamma: f64, i: usize) -> f64 {
+    ref_td_loss(l, online, target, b, gamma, i, i, &[i])
+}
+
+/// Loss of the online critic in stack slice `critic` against agent `i`'s TD target
+/// `r_i + gamma min_{t in targets} Q'_t(x', mu'(o'))`, from the equations (one target slice:
+/// MADDPG's `Q'_i`; two: the clipped double-Q target).
+#[allow(clippy::too_many_arguments)]
+fn ref_td_loss(
+    l: &ParamLayout,
+    online: &[f64],
+    target: &[f64],
+    b: &Batch,
+    gamma: f64,
+    i: usize,
+    critic: usize,
+    targets: &[usize],
+) -> f64 {
     let n = l.n_agents;
     let mut total = 0.0;
     for k in 0..b.len() {
         let nobs: Vec<Vec<f64>> = (0..n).map(|j| next_obs_of(b, j, k)).collect();
         let nact: Vec<Vec<f64>> =
             (0..n).map(|j| mlp(l, target, 0, j, &nobs[j]).iter().map(|v| v.tanh()).collect()).collect();
-        let y = b.rew[i * b.len() + k] as f64 + gamma * mlp(l, target, ix::CRITIC, i, &joint(&nobs, &nact))[0];
+        let xn = joint(&nobs, &nact);
+        let q_next = targets.iter().map(|&t| mlp(l, target, ix::CRITIC, t, &xn)[0]).fold(f64::INFINITY, f64::min);
+        let y = b.rew[i * b.len() + k] as f64 + gamma * q_next;
         let obs: Vec<Vec<f64>> = (0..n).map(|j| obs_of(b, j, k)).collect();
         let act: Vec<Vec<f64>> = (0..n).map(|j| act_of(b, j, k)).collect();
-        let q = mlp(l, online, ix::CRITIC, i, &joint(&obs, &act))[0];
+        let q = mlp(l, online, ix::CRITIC, critic, &joint(&obs, &act))[0];
         total += (q - y) * (q - y);
     }
     total / b.len() as f64
@@ -412,7 +431,7 @@ fn twin_learner(seed: u64) -> Maddpg {
 }
 
 /// Loss of critic `k` of agent `i` (stack slice `k * N + i`) against the clipped double-Q target
-/// `r_i + gamma min(Q'_i, Q'_{N+i})`, from the equations.
+/// `r_i + gamma min(Q'_i, Q'_{N+i})`.
 fn ref_twin_critic_loss(
     l: &ParamLayout,
     online: &[f64],
@@ -423,26 +442,13 @@ fn ref_twin_critic_loss(
     k: usize,
 ) -> f64 {
     let n = l.n_agents;
-    let mut total = 0.0;
-    for row in 0..b.len() {
-        let nobs: Vec<Vec<f64>> = (0..n).map(|j| next_obs_of(b, j, row)).collect();
-        let nact: Vec<Vec<f64>> =
-            (0..n).map(|j| mlp(l, target, 0, j, &nobs[j]).iter().map(|v| v.tanh()).collect()).collect();
-        let xn = joint(&nobs, &nact);
-        let q_min = mlp(l, target, ix::CRITIC, i, &xn)[0].min(mlp(l, target, ix::CRITIC, n + i, &xn)[0]);
-        let y = b.rew[i * b.len() + row] as f64 + gamma * q_min;
-        let obs: Vec<Vec<f64>> = (0..n).map(|j| obs_of(b, j, row)).collect();
-        let act: Vec<Vec<f64>> = (0..n).map(|j| act_of(b, j, row)).collect();
-        let q = mlp(l, online, ix::CRITIC, k * n + i, &joint(&obs, &act))[0];
-        total += (q - y) * (q - y);
-    }
-    total / b.len() as f64
+    ref_td_loss(l, online, target, b, gamma, i, k * n + i, &[i, n + i])
 }
 
 #[test]
 fn twin_critics_regress_onto_the_smaller_target_critic() {
     let mut m = twin_learner(21);
-    // Make the two critics differ (they start from independent draws; the targets are copies).
+    // The two critics of an agent differ: they start from independent draws (targets = copies).
     let b = random_batch(N, D, 9, 22);
     let (online, target) = (f64s(m.params()), f64s(m.target_params()));
     assert_eq!(m.layout().specs[ix::C_W1].shape[0], 2 * N);
