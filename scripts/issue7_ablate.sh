@@ -44,6 +44,9 @@ declare -A V=(
   [plus-tau1e-1]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,maddpg.tau=0.1"
   [plus-critic4x]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,schedule.update-every=1,maddpg.policy-delay=4"
   [plus-critic2x]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,schedule.update-every=2,maddpg.policy-delay=2"
+  [plus-noise0.05]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,finetune.noise-std=0.05"
+  [plus-noise0.02]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,finetune.noise-std=0.02"
+  [plus-noise0.2]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,finetune.noise-std=0.2"
 )
 variants=("$@")
 [ ${#variants[@]} -gt 0 ] || variants=(paper lr1e-3 lr3e-4 lr1e-4 decay lr1e-3-decay lr3e-4-decay actor1e-4-critic1e-3 critic-warmup lr1e-3-noise0.05)

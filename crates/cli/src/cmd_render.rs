@@ -30,6 +30,9 @@ pub struct Args {
     /// Number of agents (2..=8).
     #[arg(long, default_value_t = 3)]
     agents: usize,
+    /// What the observation says about the order: none, inferred or oracle (as the policy was trained).
+    #[arg(long, default_value = "none")]
+    context: String,
     /// Width of the picture in pixels (160..=2000).
     #[arg(long, default_value_t = 480)]
     size: u32,
@@ -61,8 +64,8 @@ pub fn run(a: Args) -> Result<()> {
         let allowed = e.to_string().split_once(": ").map_or(String::new(), |(_, rest)| rest.to_string());
         return Err(Usage(format!("--size {}: {allowed}", a.size)).into());
     }
-    let mut env = build_env(a.agents, a.beta, a.task)?;
-    let mut policy = named_policy(&a.policy, *env.task(), a.beta)?;
+    let mut env = build_env(a.agents, a.beta, &a.context, a.task)?;
+    let mut policy = named_policy(&a.policy, &env)?;
     let (mut env_rng, mut policy_rng) = rollout_rngs(a.seed);
     let mut ep = Episode::record(&mut env, &mut policy, &mut env_rng, &mut policy_rng)
         .with_context(|| format!("task {} with the {} policy, seed {}", a.task, a.policy, a.seed))?;

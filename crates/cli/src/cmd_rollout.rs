@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use chrono_env::{
-    Env, EnvConfig, Flow, Observer, Policy, RandomPolicy, Rollout, ScenarioParams, ScriptedPolicy, Task, Transition,
-    ZeroPolicy,
+    Env, EnvConfig, Flow, Observer, OrderContext, Policy, RandomPolicy, Rollout, ScenarioParams, ScriptedPolicy, Task,
+    Transition, ZeroPolicy,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -25,7 +25,8 @@ pub struct Args {
     /// Number of episodes.
     #[arg(long, default_value_t = 1)]
     episodes: usize,
-    /// random, zero, scripted, or the path of a trained checkpoint.
+    /// random, zero, scripted, scripted-inferred (needs --context inferred), or the path of a
+    /// trained checkpoint.
     #[arg(long, default_value = "random")]
     policy: String,
     /// Coefficient of the order penalty (>= 0).
@@ -34,6 +35,10 @@ pub struct Args {
     /// Number of agents (2..=8).
     #[arg(long, default_value_t = 3)]
     agents: usize,
+    /// What the observation says about the order: none (the paper's), inferred or oracle
+    /// (a checkpoint must be played with the context it was trained with).
+    #[arg(long, default_value = "none")]
+    context: String,
     /// Trace CSV to write.
     #[arg(long)]
     out: PathBuf,
@@ -49,10 +54,11 @@ pub fn rollout_rngs(seed: u64) -> (ChaCha8Rng, ChaCha8Rng) {
 }
 
 /// Build a world for `--agents`, `--beta`, `--task`, naming the flag at fault.
-pub fn build_env(agents: usize, beta: f64, task: usize) -> Result<Env> {
+pub fn build_env(agents: usize, beta: f64, context: &str, task: usize) -> Result<Env> {
     chrono_env::task::check_agents("agents", agents).map_err(|e| arg_error("agents", e))?;
     let t = Task::from_index(agents, task).map_err(|e| arg_error("task", e))?;
-    let sp = ScenarioParams { n_agents: agents, beta, ..Default::default() };
+    let context = OrderContext::parse(context).map_err(|e| arg_error("context", e))?;
+    let sp = ScenarioParams { n_agents: agents, beta, context, ..Default::default() };
     sp.validate().map_err(|e| {
         let name = e.to_string().split(" = ").next().unwrap_or("").to_string();
         arg_error(&name, e)
@@ -110,18 +116,47 @@ impl<W: Write, P> Observer<P> for Trace<W> {
     }
 }
 
-/// A policy named on the command line.
-pub fn named_policy(name: &str, task: Task, beta: f64) -> Result<Box<dyn Policy>> {
+/// A policy named on the command line, for `env` (its task, beta and observation).
+pub fn named_policy(name: &str, env: &Env) -> Result<Box<dyn Policy>> {
+    let task = *env.task();
+    let beta = env.config().scenario.beta;
+    let context = env.config().scenario.context;
     Ok(match name {
         "random" => Box::new(RandomPolicy),
         "zero" => Box::new(ZeroPolicy),
         "scripted" => Box::new(ScriptedPolicy::new(task, beta)),
+        "scripted-inferred" => {
+            if context != OrderContext::Inferred {
+                return Err(Usage(format!(
+                    "--policy scripted-inferred: reads the inferred order, needs --context inferred (got {})",
+                    context.name()
+                ))
+                .into());
+            }
+            Box::new(ScriptedPolicy::order_free(task, beta))
+        }
         path if std::path::Path::new(path).is_file() => {
             let (n, d, h) = chrono_maddpg::read_dims(path).with_context(|| format!("--policy {path}"))?;
             if n != task.n_agents() {
                 return Err(Usage(format!(
                     "--policy {path}: the checkpoint has {n} agents, the rollout {} (use --agents {n})",
                     task.n_agents()
+                ))
+                .into());
+            }
+            if d != env.obs_dim() {
+                let with = |c: OrderContext| ScenarioParams { n_agents: n, context: c, ..Default::default() }.obs_dim();
+                let fits = [OrderContext::None, OrderContext::Inferred]
+                    .into_iter()
+                    .filter(|&c| with(c) == d)
+                    .map(|c| if c == OrderContext::None { "none" } else { "inferred or oracle" })
+                    .next()
+                    .unwrap_or("no context of this build");
+                return Err(Usage(format!(
+                    "--policy {path}: the checkpoint's actors read {d} floats per agent, this rollout's \
+                     observation has {} (--context {}); the checkpoint fits --context {fits}",
+                    env.obs_dim(),
+                    context.name()
                 ))
                 .into());
             }
@@ -132,7 +167,7 @@ pub fn named_policy(name: &str, task: Task, beta: f64) -> Result<Box<dyn Policy>
         }
         other => {
             return Err(Usage(format!(
-                "--policy {other}: must be random, zero, scripted or a checkpoint file (none found at that path)"
+                "--policy {other}: must be random, zero, scripted, scripted-inferred or a checkpoint file (none found at that path)"
             ))
             .into())
         }
@@ -141,11 +176,11 @@ pub fn named_policy(name: &str, task: Task, beta: f64) -> Result<Box<dyn Policy>
 
 /// Run `chrono rollout`.
 pub fn run(a: Args) -> Result<()> {
-    let mut env = build_env(a.agents, a.beta, a.task)?;
+    let mut env = build_env(a.agents, a.beta, &a.context, a.task)?;
     if a.episodes == 0 {
         return Err(Usage("--episodes 0: must be at least 1".into()).into());
     }
-    let mut policy = named_policy(&a.policy, *env.task(), a.beta)?;
+    let mut policy = named_policy(&a.policy, &env)?;
     let mut file = AtomicFile::create(&a.out, "--out")?;
     let (mut env_rng, mut policy_rng) = rollout_rngs(a.seed);
     let mut trace = Trace { out: file.writer(), episode: 0, err: None };

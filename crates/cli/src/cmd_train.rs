@@ -65,16 +65,22 @@ pub fn write_references(
     env: &mut chrono_env::Env,
     tasks: &[Task],
     eval: &chrono_meta::EvalConfig,
-    beta: f64,
 ) -> Result<()> {
+    let keep = *env.task();
     let mut text = String::from("policy,mean_return,ci95,std,n\n");
     let mut line = Vec::new();
-    for name in ["zero", "random", "scripted"] {
+    // With an inferred context, also the scripted controller that reads the inferred order:
+    // what inferring the order costs a controller that otherwise knows what to do.
+    let inferred = env.config().scenario.context == chrono_env::OrderContext::Inferred;
+    let names: &[&str] =
+        if inferred { &["zero", "random", "scripted", "scripted-inferred"] } else { &["zero", "random", "scripted"] };
+    for &name in names {
         let mut summaries = Vec::new();
         // The scripted controller knows the order: evaluate it task by task, then pool.
         let mut returns_mean = 0.0;
         for t in tasks {
-            let mut p = crate::cmd_rollout::named_policy(name, *t, beta)?;
+            env.set_task(*t)?;
+            let mut p = crate::cmd_rollout::named_policy(name, env)?;
             let s = chrono_meta::evaluate(env, std::slice::from_ref(t), &mut p, eval)?;
             returns_mean += s.mean / tasks.len() as f64;
             summaries.push(s);
@@ -84,6 +90,7 @@ pub fn write_references(
         text.push_str(&format!("{name},{:?},{:?},{:?},{}\n", s.mean, s.ci95, s.std, s.n));
         line.push(format!("{name} {:.2}", s.mean));
     }
+    env.set_task(keep)?;
     crate::atomic::write(&dir.join("references.csv"), text.as_bytes(), "run directory")?;
     eprintln!("references on the evaluation episodes: {}", line.join(", "));
     Ok(())
@@ -130,7 +137,7 @@ pub fn run(a: Args) -> Result<()> {
     let dir = rundir::create(a.out.as_deref(), &name, seed, &toml_text)?;
     let p = Parts::new(&r)?;
     let mut env = p.env.clone();
-    write_references(&dir, &mut env, &p.train_tasks, &r.cfg.eval, r.cfg.env.beta)?;
+    write_references(&dir, &mut env, &p.train_tasks, &r.cfg.eval)?;
     let state = p.fresh(&r, seed)?;
     let csv = CsvLog::create(&dir.join("train.csv"), &p.header)?;
     eprintln!("run directory: {}", dir.display());

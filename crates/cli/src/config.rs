@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use anyhow::Result;
-use chrono_env::{EnvConfig, ScenarioParams, Split, Task};
+use chrono_env::{EnvConfig, OrderContext, ScenarioParams, Split, Task};
 use chrono_maddpg::MaddpgConfig;
 use chrono_meta::{EvalConfig, FinetuneConfig, PretrainConfig, Schedule, TrainConfig};
 use serde::{Deserialize, Serialize};
@@ -49,6 +49,15 @@ pub struct EnvSection {
     pub min_landmark_separation: f64,
     /// Steps per episode. Default 25.
     pub episode_len: usize,
+    /// What the observation says about the order: "none" (the paper's), "inferred" (the
+    /// precedent inferred from the episode's rewards, issue 7) or "oracle" (the true one, an
+    /// upper bound). Default "none"; not written when "none", so earlier run files stay as they were.
+    #[serde(skip_serializing_if = "is_none_context")]
+    pub context: String,
+}
+
+fn is_none_context(c: &str) -> bool {
+    c == "none"
 }
 
 impl Default for EnvSection {
@@ -59,6 +68,7 @@ impl Default for EnvSection {
             beta: s.beta,
             min_landmark_separation: s.min_landmark_separation,
             episode_len: s.episode_len,
+            context: s.context.name().to_string(),
         }
     }
 }
@@ -237,6 +247,7 @@ fn resolve(name: &str, cfg: Config) -> Result<Resolved> {
         beta: e.beta,
         min_landmark_separation: e.min_landmark_separation,
         episode_len: e.episode_len,
+        context: OrderContext::parse(&e.context).map_err(|er| bad(&er, "env"))?,
     };
     sp.validate().map_err(|er| bad(&er, "env"))?;
     let n = e.agents;
@@ -274,7 +285,7 @@ mod tests {
         assert_eq!(err("[env]\nbeta = -1.0\n"), "x.toml: env.beta = -1: must be a finite number >= 0");
         assert_eq!(
             err("[run]\nseed = 1\n[env]\nbetta = 1.0\n"),
-            "x.toml:4: unknown field `betta`, expected one of `agents`, `beta`, `min-landmark-separation`, `episode-len` (did you mean `beta`?)"
+            "x.toml:4: unknown field `betta`, expected one of `agents`, `beta`, `min-landmark-separation`, `episode-len`, `context` (did you mean `beta`?)"
         );
         assert!(err("[pretrain]\ntask-per-epoch = 2\n").contains("(did you mean `tasks-per-epoch`?)"));
         assert!(!err("[env]\nzzzzzz = 1\n").contains("did you mean"));

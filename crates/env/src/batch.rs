@@ -59,6 +59,13 @@ impl BatchEnv {
         if n_envs == 0 {
             return Err(EnvError::range("envs", 0, "must be at least 1"));
         }
+        if cfg.scenario.context != crate::context::OrderContext::None {
+            return Err(EnvError::range(
+                "context",
+                cfg.scenario.context.name(),
+                "BatchEnv has the paper's observation only: use context = \"none\"",
+            ));
+        }
         let n = cfg.scenario.n_agents;
         let z = vec![0.0; n * n_envs];
         Ok(BatchEnv {

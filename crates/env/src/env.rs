@@ -2,6 +2,7 @@
 
 use rand::RngCore;
 
+use crate::context::{oracle_features, OrderBelief, OrderContext};
 use crate::error::EnvError;
 use crate::params::{WorldParams, MAX_AGENTS};
 use crate::physics;
@@ -35,7 +36,8 @@ impl EnvConfig {
             task,
             state: WorldState::zeros(n),
             t: 0,
-            obs: vec![0.0; n * obs_dim(n)],
+            obs: vec![0.0; n * self.scenario.obs_dim()],
+            belief: OrderBelief::new(n),
             rewards: vec![0.0; n],
             clipped: [0.0; 2 * MAX_AGENTS],
         })
@@ -52,6 +54,7 @@ pub struct Env {
     obs: Vec<f32>,
     rewards: Vec<f64>,
     clipped: [f64; 2 * MAX_AGENTS],
+    belief: OrderBelief,
 }
 
 impl Env {
@@ -60,7 +63,9 @@ impl Env {
         scenario::reset(&self.cfg.scenario, &mut self.state, rng);
         self.t = 0;
         self.rewards.fill(0.0);
+        self.belief.reset();
         scenario::observe(&self.cfg.world, &self.state, &mut self.obs);
+        self.write_context();
     }
 
     /// Apply `actions` (agent-major, 2 per agent, clipped to [-1, 1]) for one step; the new
@@ -72,8 +77,41 @@ impl Env {
         physics::step(&self.cfg.world, &mut self.state, actions, &mut self.clipped);
         scenario::observe(&self.cfg.world, &self.state, &mut self.obs);
         scenario::reward(&self.cfg.world, &self.state, &self.task, self.cfg.scenario.beta, &mut self.rewards);
+        if self.cfg.scenario.context == OrderContext::Inferred {
+            let _contradicted = self.belief.update(&self.cfg.world, &self.state, self.cfg.scenario.beta, &self.rewards);
+        }
+        self.write_context();
         self.t += 1;
         self.t >= self.cfg.scenario.episode_len
+    }
+
+    /// Append the context's features to every agent's observation (nothing for `OrderContext::None`).
+    #[inline]
+    fn write_context(&mut self) {
+        let ctx = self.cfg.scenario.context;
+        if ctx == OrderContext::None {
+            return;
+        }
+        let n = self.state.n;
+        let base = obs_dim(n);
+        let stride = self.cfg.scenario.obs_dim();
+        let mut d = [0.0; MAX_AGENTS];
+        for (i, di) in d.iter_mut().enumerate().take(n) {
+            *di = self.state.dist_to_landmark(i);
+        }
+        for i in 0..n {
+            let out = &mut self.obs[i * stride + base..(i + 1) * stride];
+            match ctx {
+                OrderContext::Oracle => oracle_features(&self.task, i, &d, out),
+                _ => self.belief.features(i, &d, out),
+            }
+        }
+    }
+
+    /// What the agents have inferred about the order in this episode so far (meaningful with
+    /// `OrderContext::Inferred`; otherwise it stays at "nothing known").
+    pub fn belief(&self) -> &OrderBelief {
+        &self.belief
     }
 
     /// Observations of all agents, agent-major (`n_agents * obs_dim` floats).
@@ -97,6 +135,7 @@ impl Env {
         assert_eq!(state.n, self.state.n, "state of another team size");
         self.state = state;
         scenario::observe(&self.cfg.world, &self.state, &mut self.obs);
+        self.write_context();
     }
     /// Steps taken in this episode.
     pub fn t(&self) -> usize {
@@ -120,7 +159,7 @@ impl Env {
     }
     /// Length of one agent's observation.
     pub fn obs_dim(&self) -> usize {
-        obs_dim(self.state.n)
+        self.cfg.scenario.obs_dim()
     }
     /// The configuration this world was built from.
     pub fn config(&self) -> &EnvConfig {

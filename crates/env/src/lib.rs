@@ -3,6 +3,7 @@
 //!
 //! No ML, no I/O. Every random draw comes from an RNG passed in by the caller.
 pub mod batch;
+pub mod context;
 pub mod env;
 pub mod error;
 pub mod params;
@@ -15,6 +16,7 @@ pub mod state;
 pub mod task;
 
 pub use batch::BatchEnv;
+pub use context::{OrderBelief, OrderContext, CONTEXT_FEATURES};
 pub use env::{Env, EnvConfig};
 pub use error::EnvError;
 pub use params::{WorldParams, MAX_AGENTS, MIN_AGENTS};

@@ -2,6 +2,7 @@
 
 use rand::RngCore;
 
+use crate::context::OrderContext;
 use crate::error::EnvError;
 use crate::params::{sqrt_lt_threshold, WorldParams, MAX_AGENTS};
 use crate::state::WorldState;
@@ -40,6 +41,9 @@ pub struct ScenarioParams {
     pub min_landmark_separation: f64,
     /// Steps per episode (truncation), >= 1.
     pub episode_len: usize,
+    /// What the observation says about the order (issue 7's task inference). Default none: the
+    /// paper's observation.
+    pub context: OrderContext,
 }
 
 impl Default for ScenarioParams {
@@ -49,11 +53,17 @@ impl Default for ScenarioParams {
             beta: DEFAULT_BETA,
             min_landmark_separation: MIN_LANDMARK_SEPARATION,
             episode_len: EPISODE_LEN,
+            context: OrderContext::None,
         }
     }
 }
 
 impl ScenarioParams {
+    /// Length of one agent's observation: [`obs_dim`] plus the context's features.
+    pub const fn obs_dim(&self) -> usize {
+        obs_dim(self.n_agents) + self.context.features()
+    }
+
     /// Check every value; the error names the parameter.
     pub fn validate(&self) -> Result<(), EnvError> {
         check_agents("agents", self.n_agents)?;
@@ -153,7 +163,10 @@ pub fn observe(p: &WorldParams, s: &WorldState, obs: &mut [f32]) {
 #[inline]
 pub fn observe_with(s: &WorldState, occupied: &[f32; MAX_AGENTS], obs: &mut [f32]) {
     let n = s.n;
-    for (i, o) in obs.chunks_exact_mut(obs_dim(n)).enumerate().take(n) {
+    // The stride may exceed `obs_dim(n)` (a context's features follow, written by the env).
+    let stride = obs.len() / n;
+    for (i, o) in obs.chunks_exact_mut(stride).enumerate().take(n) {
+        let o = &mut o[..obs_dim(n)];
         let (x, y) = (s.px[i], s.py[i]);
         o[0] = s.vx[i] as f32;
         o[1] = s.vy[i] as f32;
@@ -184,6 +197,21 @@ pub fn reward(p: &WorldParams, s: &WorldState, task: &Task, beta: f64, rewards: 
     for (i, di) in d.iter_mut().enumerate().take(n) {
         *di = s.dist_to_landmark(i);
     }
+    let collisions = collisions(p, s);
+    for i in 0..n {
+        let order = match task.precedent(i) {
+            Some(j) => beta * (d[j] - d[i]).max(0.0),
+            None => 0.0,
+        };
+        rewards[i] = -d[i] - collisions[i] as f64 - order;
+    }
+}
+
+/// Every agent's collision count: the other agents overlapping it (centres strictly closer than
+/// the sum of radii), the `c_i` of [`reward`].
+#[inline]
+pub fn collisions(p: &WorldParams, s: &WorldState) -> [u32; MAX_AGENTS] {
+    let n = s.n;
     let mut collisions = [0u32; MAX_AGENTS];
     let touch2 = sqrt_lt_threshold(p.agent_radius + p.agent_radius);
     for a in 0..n {
@@ -196,11 +224,5 @@ pub fn reward(p: &WorldParams, s: &WorldState, task: &Task, beta: f64, rewards: 
             }
         }
     }
-    for i in 0..n {
-        let order = match task.precedent(i) {
-            Some(j) => beta * (d[j] - d[i]).max(0.0),
-            None => 0.0,
-        };
-        rewards[i] = -d[i] - collisions[i] as f64 - order;
-    }
+    collisions
 }

@@ -41,24 +41,33 @@ pub struct ScriptedPolicy {
     task: Task,
     hold_back: bool,
     gains: ScriptedGains,
+    from_context: bool,
 }
 
 impl ScriptedPolicy {
     /// A controller for `task`; it holds agents back only when `beta > 1`: with beta <= 1 the
     /// reward `-d_i - beta max(0, d_p - d_i)` never pays for waiting.
     pub fn new(task: Task, beta: f64) -> Self {
-        ScriptedPolicy { task, hold_back: beta > 1.0, gains: ScriptedGains::default() }
+        ScriptedPolicy { task, hold_back: beta > 1.0, gains: ScriptedGains::default(), from_context: false }
+    }
+    /// The same controller without the order: each agent holds back at the wait distance of
+    /// its observation's context features ([`crate::context`]) instead of its true precedent's
+    /// distance. On an env with `Context::Inferred` it measures what inferring the order from
+    /// rewards costs a controller that otherwise knows what to do. `task` only gives the team size.
+    pub fn order_free(task: Task, beta: f64) -> Self {
+        ScriptedPolicy { from_context: true, ..Self::new(task, beta) }
     }
     /// The same with explicit gains.
     pub fn with_gains(task: Task, beta: f64, gains: ScriptedGains) -> Self {
-        ScriptedPolicy { task, hold_back: beta > 1.0, gains }
+        ScriptedPolicy { task, hold_back: beta > 1.0, gains, from_context: false }
     }
 }
 
 impl Policy for ScriptedPolicy {
     fn act(&mut self, obs: &[f32], actions: &mut [f32], _rng: &mut ChaCha8Rng) {
         let n = self.task.n_agents();
-        let d = obs_dim(n);
+        // The stride may exceed obs_dim(n) when a context's features follow.
+        let d = obs.len() / n;
         let g = self.gains;
         for i in 0..n {
             let o = &obs[i * d..(i + 1) * d];
@@ -69,9 +78,16 @@ impl Policy for ScriptedPolicy {
             let to_goal = landmark(i);
             let dist = to_goal.norm();
             // Hold back at the precedent's own distance to its landmark.
-            let hold = match self.task.precedent(i) {
-                Some(q) if self.hold_back => (landmark(q) - other(q)).norm(),
-                _ => 0.0,
+            let hold = if !self.hold_back {
+                0.0
+            } else if self.from_context {
+                assert!(d > obs_dim(n), "an order-free scripted controller needs an env with a context");
+                o[obs_dim(n)] as f64
+            } else {
+                match self.task.precedent(i) {
+                    Some(q) => (landmark(q) - other(q)).norm(),
+                    None => 0.0,
+                }
             };
             let travel = if dist > hold && dist > 0.0 { to_goal * ((dist - hold) / dist) } else { V2::zeros() };
             let mut a = travel * g.kp - vel * g.kd;

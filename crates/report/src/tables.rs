@@ -525,6 +525,7 @@ impl ReferenceRow {
             "zero" => "stand still (zero action)",
             "random" => "uniform random actions",
             "scripted" => "scripted controller (knows the order)",
+            "scripted-inferred" => "scripted controller (order inferred from rewards)",
             other => other,
         }
     }

@@ -1,0 +1,163 @@
+//! Task inference (`env.context`, crates/env/src/context.rs) through the env and the binary:
+//! the paper's observation is untouched by default, the order-free scripted controller on the
+//! oracle context is the scripted controller up to rounding, and a checkpoint trained with a
+//! context names the flag it needs.
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use chrono_env::{obs_dim, BatchEnv, EnvConfig, OrderContext, Rollout, ScenarioParams, ScriptedPolicy, Task};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn cfg(n: usize, beta: f64, context: OrderContext) -> EnvConfig {
+    EnvConfig { scenario: ScenarioParams { n_agents: n, beta, context, ..Default::default() }, ..Default::default() }
+}
+
+fn returns(cfg: &EnvConfig, task: Task, policy: &mut ScriptedPolicy) -> Vec<f64> {
+    let mut env = cfg.init(task).unwrap();
+    let mut ro = Rollout::new(&env);
+    (0..20u64)
+        .map(|k| {
+            let mut r = ChaCha8Rng::seed_from_u64(k);
+            ro.episode(&mut env, policy, &mut (), &mut r.clone(), &mut r).team_return
+        })
+        .collect()
+}
+
+#[test]
+fn the_paper_observation_is_unchanged_and_a_context_appends_two_floats() {
+    for n in 2..=5 {
+        let task = Task::from_index(n, 0).unwrap();
+        let mut plain = cfg(n, 3.0, OrderContext::None).init(task).unwrap();
+        let mut inferred = cfg(n, 3.0, OrderContext::Inferred).init(task).unwrap();
+        assert_eq!(plain.obs_dim(), obs_dim(n));
+        assert_eq!(inferred.obs_dim(), obs_dim(n) + 2);
+        let (mut r1, mut r2) = (ChaCha8Rng::seed_from_u64(5), ChaCha8Rng::seed_from_u64(5));
+        plain.reset(&mut r1);
+        inferred.reset(&mut r2);
+        let acts = vec![0.3f32; 2 * n];
+        for _ in 0..10 {
+            plain.step(&acts);
+            inferred.step(&acts);
+            for i in 0..n {
+                let a = &plain.obs()[i * obs_dim(n)..(i + 1) * obs_dim(n)];
+                let b = &inferred.obs()[i * (obs_dim(n) + 2)..][..obs_dim(n)];
+                assert_eq!(a, b, "n {n} agent {i}: the paper's part of the observation");
+            }
+            assert_eq!(plain.rewards(), inferred.rewards());
+        }
+    }
+}
+
+#[test]
+fn order_free_scripted_on_the_oracle_context_is_the_scripted_controller() {
+    for (n, k) in [(3, 4), (3, 5), (4, 18)] {
+        let task = Task::from_index(n, k).unwrap();
+        let with_order = returns(&cfg(n, 3.0, OrderContext::None), task, &mut ScriptedPolicy::new(task, 3.0));
+        let oracle = returns(&cfg(n, 3.0, OrderContext::Oracle), task, &mut ScriptedPolicy::order_free(task, 3.0));
+        // The same controller up to rounding: the scripted one measures the precedent's distance
+        // from the f32 observation, the oracle feature is the f64 distance rounded to f32.
+        let far = |a: &[f64], b: &[f64]| a.iter().zip(b).filter(|(x, y)| (*x - *y).abs() > 1e-4).count();
+        assert_eq!(far(&with_order, &oracle), 0, "n {n} task {k}: {with_order:?} vs {oracle:?}");
+        let inferred = returns(&cfg(n, 3.0, OrderContext::Inferred), task, &mut ScriptedPolicy::order_free(task, 3.0));
+        assert!(far(&with_order, &inferred) > 0, "n {n} task {k}: inference changes some episodes");
+    }
+}
+
+#[test]
+fn batch_env_refuses_a_context_by_name() {
+    let e = BatchEnv::new(&cfg(3, 1.0, OrderContext::Inferred), Task::from_index(3, 0).unwrap(), 4, 1).unwrap_err();
+    assert!(e.to_string().starts_with("context = inferred"), "{e}");
+}
+
+fn chrono(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_chrono")).args(args).current_dir(dir).output().expect("run chrono")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("chrono-context-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+const TINY: &str = r#"
+[run]
+kind = "meta"
+[env]
+beta = 3.0
+context = "inferred"
+[pretrain]
+epochs = 3
+eval-every = 3
+[schedule]
+warmup = 32
+update-every = 5
+[eval]
+episodes = 3
+[maddpg]
+batch-size = 16
+hidden = 8
+"#;
+
+#[test]
+fn a_context_run_records_its_context_and_its_checkpoint_names_the_flag() {
+    let w = tmp("run");
+    std::fs::write(w.join("meta.toml"), TINY).unwrap();
+    let o = chrono(&w, &["train", "--config", "meta.toml", "--seed", "1", "--out", "r"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let run_cfg: toml::Table = std::fs::read_to_string(w.join("r/config.toml")).unwrap().parse().unwrap();
+    assert_eq!(run_cfg["env"]["context"].as_str(), Some("inferred"));
+    let refs = std::fs::read_to_string(w.join("r/references.csv")).unwrap();
+    assert!(refs.lines().any(|l| l.starts_with("scripted-inferred,")), "{refs}");
+
+    let ck = w.join("r/checkpoint.safetensors");
+    let ck = ck.to_str().unwrap();
+    let o = chrono(&w, &["rollout", "--task", "4", "--seed", "1", "--beta", "3", "--policy", ck, "--out", "t.csv"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--context inferred or oracle") && err.lines().count() == 1, "{err}");
+    assert!(!w.join("t.csv").exists());
+    let o = chrono(
+        &w,
+        &[
+            "rollout",
+            "--task",
+            "4",
+            "--seed",
+            "1",
+            "--beta",
+            "3",
+            "--context",
+            "inferred",
+            "--policy",
+            ck,
+            "--out",
+            "t.csv",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+
+    // Fine-tuning the checkpoint keeps the run's context.
+    let o =
+        chrono(&w, &["eval", "--task", "5", "--checkpoint", ck, "--episodes", "2", "--eval-every", "1", "--out", "ft"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ft_cfg: toml::Table = std::fs::read_to_string(w.join("ft/config.toml")).unwrap().parse().unwrap();
+    assert_eq!(ft_cfg["env"]["context"].as_str(), Some("inferred"));
+}
+
+#[test]
+fn bad_context_values_are_named() {
+    let w = tmp("bad");
+    std::fs::write(w.join("meta.toml"), TINY.replace("\"inferred\"", "\"infered\"")).unwrap();
+    let o = chrono(&w, &["train", "--config", "meta.toml", "--seed", "1"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("env.context = \"infered\": must be one of none, inferred, oracle"), "{err}");
+    let o = chrono(&w, &["rollout", "--task", "0", "--seed", "1", "--context", "x", "--out", "t.csv"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--context"));
+    let o = chrono(&w, &["rollout", "--task", "0", "--seed", "1", "--policy", "scripted-inferred", "--out", "t.csv"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("needs --context inferred"));
+}
