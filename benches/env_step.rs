@@ -1,6 +1,6 @@
 //! Env step throughput: one step of the whole N-agent world, observations and rewards included,
 //! resets every 25 steps. `cargo bench -p chrono-env`. Throughput is counted in env steps.
-use chrono_env::{BatchEnv, EnvConfig, Policy, RandomPolicy, ScenarioParams, Task};
+use chrono_env::{BatchEnv, EnvConfig, OrderContext, Policy, RandomPolicy, ScenarioParams, Task};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -15,15 +15,27 @@ fn actions(len: usize, seed: u64) -> Vec<f32> {
 
 fn single(c: &mut Criterion) {
     let mut g = c.benchmark_group("env_single");
-    for n in [3usize, 8] {
-        let cfg = EnvConfig { scenario: ScenarioParams { n_agents: n, ..Default::default() }, ..Default::default() };
+    // The paper's observation, and N = 3 with the order inferred from rewards (issue 7's
+    // `env.context = "inferred"`), to price the inference.
+    for (n, context, name) in [
+        (3usize, OrderContext::None, "agents"),
+        (8, OrderContext::None, "agents"),
+        (3, OrderContext::Inferred, "agents-inferred"),
+    ] {
+        let sp = ScenarioParams {
+            n_agents: n,
+            beta: if context == OrderContext::None { 1.0 } else { 3.0 },
+            context,
+            ..Default::default()
+        };
+        let cfg = EnvConfig { scenario: sp, ..Default::default() };
         let mut env = cfg.init(Task::from_index(n, 0).unwrap()).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let table = actions(2 * n * 64, 2);
         env.reset(&mut rng);
         let steps = 25 * 64u64;
         g.throughput(Throughput::Elements(steps));
-        g.bench_function(BenchmarkId::new("agents", n), |b| {
+        g.bench_function(BenchmarkId::new(name, n), |b| {
             b.iter(|| {
                 let mut k = 0;
                 for _ in 0..steps {
