@@ -46,6 +46,8 @@ declare -A V=(
   [plus-critic2x]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,schedule.update-every=2,maddpg.policy-delay=2"
   [plus-noise0.05]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,finetune.noise-std=0.05"
   [plus-noise0.02]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,finetune.noise-std=0.02"
+  [plus-actor3e-4]="finetune.actor-lr=3e-4,finetune.critic-lr=3e-3,schedule.reward=team"
+  [plus-actor1e-3]="finetune.actor-lr=1e-3,finetune.critic-lr=3e-3,schedule.reward=team"
   [plus-noise0.2]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,finetune.noise-std=0.2"
 )
 variants=("$@")
