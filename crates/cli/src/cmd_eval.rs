@@ -19,7 +19,8 @@ use crate::usage::{arg_error, Usage};
 /// Arguments of `chrono eval`.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The test task to fine-tune on (catalogue index).
+    /// The task to fine-tune on (catalogue index; usually a test task, but any task is accepted,
+    /// e.g. a validation order from the training split).
     #[arg(long, required_unless_present = "resume")]
     task: Option<usize>,
     /// Checkpoint to start from (default: the newest training run under runs/).
