@@ -48,6 +48,8 @@ declare -A V=(
   [plus-noise0.02]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,finetune.noise-std=0.02"
   [plus-actor3e-4]="finetune.actor-lr=3e-4,finetune.critic-lr=3e-3,schedule.reward=team"
   [plus-actor1e-3]="finetune.actor-lr=1e-3,finetune.critic-lr=3e-3,schedule.reward=team"
+  [plus-noreg]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,maddpg.action-reg=0"
+  [plus-actor1e-5]="finetune.actor-lr=1e-5,finetune.critic-lr=3e-3,schedule.reward=team"
   [plus-noise0.2]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,finetune.noise-std=0.2"
 )
 variants=("$@")

@@ -65,9 +65,55 @@ fn order_free_scripted_on_the_oracle_context_is_the_scripted_controller() {
 }
 
 #[test]
+fn the_goal_direction_follows_the_context_and_is_sharp_at_the_landmark() {
+    let task = Task::from_index(3, 4).unwrap();
+    let both = EnvConfig {
+        scenario: ScenarioParams {
+            beta: 3.0,
+            context: OrderContext::Oracle,
+            goal_direction: true,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let mut env = both.init(task).unwrap();
+    let mut oracle = cfg(3, 3.0, OrderContext::Oracle).init(task).unwrap();
+    let (mut r1, mut r2) = (ChaCha8Rng::seed_from_u64(9), ChaCha8Rng::seed_from_u64(9));
+    env.reset(&mut r1);
+    oracle.reset(&mut r2);
+    let (stride, base) = (env.obs_dim(), obs_dim(3));
+    assert_eq!(stride, base + 4);
+    for step in 0..5 {
+        let s = env.state();
+        for i in 0..3 {
+            let o = &env.obs()[i * stride..(i + 1) * stride];
+            assert_eq!(&o[..base + 2], &oracle.obs()[i * (base + 2)..(i + 1) * (base + 2)], "step {step}");
+            let (dx, dy) = (s.lx[i] - s.px[i], s.ly[i] - s.py[i]);
+            let scale = (dx * dx + dy * dy).sqrt() + chrono_env::scenario::GOAL_DIRECTION_SCALE;
+            assert_eq!([o[base + 2], o[base + 3]], [(dx / scale) as f32, (dy / scale) as f32]);
+        }
+        env.step(&[0.5f32; 6]);
+        oracle.step(&[0.5f32; 6]);
+    }
+    // On the landmark it is 0; 1 cm away along x, one half; 1 m away, almost a unit vector.
+    for (off, want) in [(0.0, 0.0), (0.01, 0.5), (1.0, 1.0 / 1.01)] {
+        let mut s = *env.state();
+        s.px[0] = s.lx[0] - off;
+        s.py[0] = s.ly[0];
+        env.set_state(s);
+        assert!((env.obs()[base + 2] as f64 - want).abs() < 1e-6, "offset {off}: {}", env.obs()[base + 2]);
+        assert_eq!(env.obs()[base + 3], 0.0);
+    }
+}
+
+#[test]
 fn batch_env_refuses_a_context_by_name() {
     let e = BatchEnv::new(&cfg(3, 1.0, OrderContext::Inferred), Task::from_index(3, 0).unwrap(), 4, 1).unwrap_err();
     assert!(e.to_string().starts_with("context = inferred"), "{e}");
+    let goal =
+        EnvConfig { scenario: ScenarioParams { goal_direction: true, ..Default::default() }, ..Default::default() };
+    let e = BatchEnv::new(&goal, Task::from_index(3, 0).unwrap(), 4, 1).unwrap_err();
+    assert!(e.to_string().starts_with("goal-direction = true"), "{e}");
 }
 
 fn chrono(dir: &Path, args: &[&str]) -> Output {

@@ -33,6 +33,9 @@ pub struct Args {
     /// What the observation says about the order: none, inferred or oracle (as the policy was trained).
     #[arg(long, default_value = "none")]
     context: String,
+    /// Append the direction to each agent's own landmark to its observation (as trained).
+    #[arg(long)]
+    goal_direction: bool,
     /// Width of the picture in pixels (160..=2000).
     #[arg(long, default_value_t = 480)]
     size: u32,
@@ -64,7 +67,7 @@ pub fn run(a: Args) -> Result<()> {
         let allowed = e.to_string().split_once(": ").map_or(String::new(), |(_, rest)| rest.to_string());
         return Err(Usage(format!("--size {}: {allowed}", a.size)).into());
     }
-    let mut env = build_env(a.agents, a.beta, &a.context, a.task)?;
+    let mut env = build_env(a.agents, a.beta, &a.context, a.goal_direction, a.task)?;
     let mut policy = named_policy(&a.policy, &env)?;
     let (mut env_rng, mut policy_rng) = rollout_rngs(a.seed);
     let mut ep = Episode::record(&mut env, &mut policy, &mut env_rng, &mut policy_rng)

@@ -39,6 +39,9 @@ pub struct Args {
     /// (a checkpoint must be played with the context it was trained with).
     #[arg(long, default_value = "none")]
     context: String,
+    /// Append the direction to each agent's own landmark to its observation (as trained).
+    #[arg(long)]
+    goal_direction: bool,
     /// Trace CSV to write.
     #[arg(long)]
     out: PathBuf,
@@ -54,11 +57,11 @@ pub fn rollout_rngs(seed: u64) -> (ChaCha8Rng, ChaCha8Rng) {
 }
 
 /// Build a world for `--agents`, `--beta`, `--task`, naming the flag at fault.
-pub fn build_env(agents: usize, beta: f64, context: &str, task: usize) -> Result<Env> {
+pub fn build_env(agents: usize, beta: f64, context: &str, goal_direction: bool, task: usize) -> Result<Env> {
     chrono_env::task::check_agents("agents", agents).map_err(|e| arg_error("agents", e))?;
     let t = Task::from_index(agents, task).map_err(|e| arg_error("task", e))?;
     let context = OrderContext::parse(context).map_err(|e| arg_error("context", e))?;
-    let sp = ScenarioParams { n_agents: agents, beta, context, ..Default::default() };
+    let sp = ScenarioParams { n_agents: agents, beta, context, goal_direction, ..Default::default() };
     sp.validate().map_err(|e| {
         let name = e.to_string().split(" = ").next().unwrap_or("").to_string();
         arg_error(&name, e)
@@ -145,16 +148,21 @@ pub fn named_policy(name: &str, env: &Env) -> Result<Box<dyn Policy>> {
                 .into());
             }
             if d != env.obs_dim() {
-                let with = |c: OrderContext| ScenarioParams { n_agents: n, context: c, ..Default::default() }.obs_dim();
-                let fits = [OrderContext::None, OrderContext::Inferred]
-                    .into_iter()
-                    .filter(|&c| with(c) == d)
-                    .map(|c| if c == OrderContext::None { "none" } else { "inferred or oracle" })
-                    .next()
-                    .unwrap_or("no context of this build");
+                let with = |context, goal_direction| {
+                    ScenarioParams { n_agents: n, context, goal_direction, ..Default::default() }.obs_dim()
+                };
+                let fits = [
+                    (OrderContext::None, false, "--context none"),
+                    (OrderContext::Inferred, false, "--context inferred or oracle"),
+                    (OrderContext::None, true, "--context none --goal-direction"),
+                    (OrderContext::Inferred, true, "--context inferred or oracle --goal-direction"),
+                ]
+                .into_iter()
+                .find(|&(c, g, _)| with(c, g) == d)
+                .map_or("no observation of this build", |(_, _, flags)| flags);
                 return Err(Usage(format!(
                     "--policy {path}: the checkpoint's actors read {d} floats per agent, this rollout's \
-                     observation has {} (--context {}); the checkpoint fits --context {fits}",
+                     observation has {} (--context {}); the checkpoint fits {fits}",
                     env.obs_dim(),
                     context.name()
                 ))
@@ -176,7 +184,7 @@ pub fn named_policy(name: &str, env: &Env) -> Result<Box<dyn Policy>> {
 
 /// Run `chrono rollout`.
 pub fn run(a: Args) -> Result<()> {
-    let mut env = build_env(a.agents, a.beta, &a.context, a.task)?;
+    let mut env = build_env(a.agents, a.beta, &a.context, a.goal_direction, a.task)?;
     if a.episodes == 0 {
         return Err(Usage("--episodes 0: must be at least 1".into()).into());
     }

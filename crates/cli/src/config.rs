@@ -54,6 +54,10 @@ pub struct EnvSection {
     /// upper bound). Default "none"; not written when "none", so earlier run files stay as they were.
     #[serde(skip_serializing_if = "is_none_context")]
     pub context: String,
+    /// Append the direction to the agent's own landmark, sharp at the landmark (issue 7,
+    /// session 4). Default false; not written when false.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub goal_direction: bool,
 }
 
 fn is_none_context(c: &str) -> bool {
@@ -69,6 +73,7 @@ impl Default for EnvSection {
             min_landmark_separation: s.min_landmark_separation,
             episode_len: s.episode_len,
             context: s.context.name().to_string(),
+            goal_direction: s.goal_direction,
         }
     }
 }
@@ -248,6 +253,7 @@ fn resolve(name: &str, cfg: Config) -> Result<Resolved> {
         min_landmark_separation: e.min_landmark_separation,
         episode_len: e.episode_len,
         context: OrderContext::parse(&e.context).map_err(|er| bad(&er, "env"))?,
+        goal_direction: e.goal_direction,
     };
     sp.validate().map_err(|er| bad(&er, "env"))?;
     let n = e.agents;
@@ -285,7 +291,7 @@ mod tests {
         assert_eq!(err("[env]\nbeta = -1.0\n"), "x.toml: env.beta = -1: must be a finite number >= 0");
         assert_eq!(
             err("[run]\nseed = 1\n[env]\nbetta = 1.0\n"),
-            "x.toml:4: unknown field `betta`, expected one of `agents`, `beta`, `min-landmark-separation`, `episode-len`, `context` (did you mean `beta`?)"
+            "x.toml:4: unknown field `betta`, expected one of `agents`, `beta`, `min-landmark-separation`, `episode-len`, `context`, `goal-direction` (did you mean `beta`?)"
         );
         assert!(err("[pretrain]\ntask-per-epoch = 2\n").contains("(did you mean `tasks-per-epoch`?)"));
         assert!(!err("[env]\nzzzzzz = 1\n").contains("did you mean"));

@@ -66,6 +66,13 @@ impl BatchEnv {
                 "BatchEnv has the paper's observation only: use context = \"none\"",
             ));
         }
+        if cfg.scenario.goal_direction {
+            return Err(EnvError::range(
+                "goal-direction",
+                true,
+                "BatchEnv has the paper's observation only: use goal-direction = false",
+            ));
+        }
         let n = cfg.scenario.n_agents;
         let z = vec![0.0; n * n_envs];
         Ok(BatchEnv {

@@ -6,7 +6,7 @@ use crate::context::{oracle_features, OrderBelief, OrderContext};
 use crate::error::EnvError;
 use crate::params::{WorldParams, MAX_AGENTS};
 use crate::physics;
-use crate::scenario::{self, obs_dim, ScenarioParams};
+use crate::scenario::{self, obs_dim, ScenarioParams, GOAL_DIRECTION_SCALE};
 use crate::state::WorldState;
 use crate::task::Task;
 
@@ -85,11 +85,13 @@ impl Env {
         self.t >= self.cfg.scenario.episode_len
     }
 
-    /// Append the context's features to every agent's observation (nothing for `OrderContext::None`).
+    /// Append the context's features, then the goal direction, to every agent's observation
+    /// (nothing for the paper's observation).
     #[inline]
     fn write_context(&mut self) {
         let ctx = self.cfg.scenario.context;
-        if ctx == OrderContext::None {
+        let goal = self.cfg.scenario.goal_direction;
+        if ctx == OrderContext::None && !goal {
             return;
         }
         let n = self.state.n;
@@ -99,11 +101,19 @@ impl Env {
         for (i, di) in d.iter_mut().enumerate().take(n) {
             *di = self.state.dist_to_landmark(i);
         }
+        let k = ctx.features();
         for i in 0..n {
             let out = &mut self.obs[i * stride + base..(i + 1) * stride];
             match ctx {
-                OrderContext::Oracle => oracle_features(&self.task, i, &d, out),
-                _ => self.belief.features(i, &d, out),
+                OrderContext::None => {}
+                OrderContext::Oracle => oracle_features(&self.task, i, &d, &mut out[..k]),
+                OrderContext::Inferred => self.belief.features(i, &d, &mut out[..k]),
+            }
+            if goal {
+                let s = &self.state;
+                let scale = d[i] + GOAL_DIRECTION_SCALE;
+                out[k] = ((s.lx[i] - s.px[i]) / scale) as f32;
+                out[k + 1] = ((s.ly[i] - s.py[i]) / scale) as f32;
             }
         }
     }

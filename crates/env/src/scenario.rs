@@ -44,7 +44,17 @@ pub struct ScenarioParams {
     /// What the observation says about the order (issue 7's task inference). Default none: the
     /// paper's observation.
     pub context: OrderContext,
+    /// Append the direction to the agent's own landmark, `r / (|r| + GOAL_DIRECTION_SCALE)`, to
+    /// its observation (after the context's features): a feature that changes sign sharply at
+    /// the landmark, so an actor can come to rest on it precisely (issue 7, session 4). Default
+    /// false: the paper's observation.
+    pub goal_direction: bool,
 }
+
+/// Softening of the goal-direction feature, m: below this distance it is linear in the offset
+/// (slope 1 / 0.01 m), above it a unit vector. A tenth of the 5 cm a MADDPG actor was measured
+/// to rest short of its landmark (docs/REPRODUCTION.md, "What the gap ... is made of").
+pub const GOAL_DIRECTION_SCALE: f64 = 0.01;
 
 impl Default for ScenarioParams {
     fn default() -> Self {
@@ -54,14 +64,15 @@ impl Default for ScenarioParams {
             min_landmark_separation: MIN_LANDMARK_SEPARATION,
             episode_len: EPISODE_LEN,
             context: OrderContext::None,
+            goal_direction: false,
         }
     }
 }
 
 impl ScenarioParams {
-    /// Length of one agent's observation: [`obs_dim`] plus the context's features.
+    /// Length of one agent's observation: [`obs_dim`] plus the context's and the goal direction's features.
     pub const fn obs_dim(&self) -> usize {
-        obs_dim(self.n_agents) + self.context.features()
+        obs_dim(self.n_agents) + self.context.features() + if self.goal_direction { 2 } else { 0 }
     }
 
     /// Check every value; the error names the parameter.
