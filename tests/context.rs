@@ -184,6 +184,14 @@ fn a_context_run_records_its_context_and_its_checkpoint_names_the_flag() {
     );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
+    // Fine-tuning it under a config without the context names the keys.
+    std::fs::write(w.join("plain.toml"), TINY.replace("context = \"inferred\"\n", "")).unwrap();
+    let o = chrono(&w, &["eval", "--task", "5", "--checkpoint", ck, "--config", "plain.toml", "--out", "bad"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("env.context = \"none\"") && err.lines().count() == 1, "{err}");
+    assert!(!w.join("bad").exists());
+
     // Fine-tuning the checkpoint keeps the run's context.
     let o =
         chrono(&w, &["eval", "--task", "5", "--checkpoint", ck, "--episodes", "2", "--eval-every", "1", "--out", "ft"]);

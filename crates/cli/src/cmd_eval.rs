@@ -139,6 +139,21 @@ pub fn run(a: Args) -> Result<()> {
     let mut env = r.env.init(r.task)?;
     let maddpg = match &checkpoint {
         Some(p) => {
+            // An observation of another size (env.context, env.goal-direction) is a config
+            // mismatch, not a corrupt file: say which keys decide it.
+            if let Ok((_, d, _)) = chrono_maddpg::read_dims(p) {
+                if d != env.obs_dim() {
+                    return Err(Usage(format!(
+                        "--checkpoint {}: its actors read {d} floats per agent, the config's observation has {} \
+                         (env.context = {:?}, env.goal-direction = {}): use the config the checkpoint was trained with",
+                        p.display(),
+                        env.obs_dim(),
+                        r.cfg.env.context,
+                        r.cfg.env.goal_direction
+                    ))
+                    .into());
+                }
+            }
             Maddpg::load(&r.cfg.maddpg, p, n, env.obs_dim()).with_context(|| format!("--checkpoint {}", p.display()))?
         }
         None => r.cfg.maddpg.init(n, env.obs_dim(), &mut stream(seed, Stream::Init, 0))?,
