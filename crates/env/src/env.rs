@@ -65,7 +65,7 @@ impl Env {
         self.rewards.fill(0.0);
         self.belief.reset();
         scenario::observe(&self.cfg.world, &self.state, &mut self.obs);
-        self.write_context();
+        self.write_extras();
     }
 
     /// Apply `actions` (agent-major, 2 per agent, clipped to [-1, 1]) for one step; the new
@@ -80,7 +80,7 @@ impl Env {
         if self.cfg.scenario.context == OrderContext::Inferred {
             let _contradicted = self.belief.update(&self.cfg.world, &self.state, self.cfg.scenario.beta, &self.rewards);
         }
-        self.write_context();
+        self.write_extras();
         self.t += 1;
         self.t >= self.cfg.scenario.episode_len
     }
@@ -88,7 +88,7 @@ impl Env {
     /// Append the context's features, then the goal direction, to every agent's observation
     /// (nothing for the paper's observation).
     #[inline]
-    fn write_context(&mut self) {
+    fn write_extras(&mut self) {
         let ctx = self.cfg.scenario.context;
         let goal = self.cfg.scenario.goal_direction;
         if ctx == OrderContext::None && !goal {
@@ -145,7 +145,7 @@ impl Env {
         assert_eq!(state.n, self.state.n, "state of another team size");
         self.state = state;
         scenario::observe(&self.cfg.world, &self.state, &mut self.obs);
-        self.write_context();
+        self.write_extras();
     }
     /// Steps taken in this episode.
     pub fn t(&self) -> usize {

@@ -52,7 +52,7 @@ impl ScriptedPolicy {
     }
     /// The same controller without the order: each agent holds back at the wait distance of
     /// its observation's context features ([`crate::context`]) instead of its true precedent's
-    /// distance. On an env with `Context::Inferred` it measures what inferring the order from
+    /// distance. On an env with `OrderContext::Inferred` it measures what inferring the order from
     /// rewards costs a controller that otherwise knows what to do. `task` only gives the team size.
     pub fn order_free(task: Task, beta: f64) -> Self {
         ScriptedPolicy { from_context: true, ..Self::new(task, beta) }
