@@ -50,6 +50,8 @@ declare -A V=(
   [plus-actor1e-3]="finetune.actor-lr=1e-3,finetune.critic-lr=3e-3,schedule.reward=team"
   [plus-noreg]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,maddpg.action-reg=0"
   [plus-actor1e-5]="finetune.actor-lr=1e-5,finetune.critic-lr=3e-3,schedule.reward=team"
+  [plus-gamma0.9]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,maddpg.gamma=0.9"
+  [plus-gamma0.8]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,maddpg.gamma=0.8"
   [plus-noise0.2]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,finetune.noise-std=0.2"
 )
 variants=("$@")
