@@ -162,21 +162,7 @@ fn run_in(dir: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_chrono")).args(args).current_dir(dir).output().expect("run chrono")
 }
 
-const TINY_META: &str = r#"
-[run]
-kind = "meta"
-[pretrain]
-epochs = 6
-eval-every = 3
-[schedule]
-warmup = 32
-update-every = 5
-[eval]
-episodes = 3
-[maddpg]
-batch-size = 16
-hidden = 8
-"#;
+const TINY_META: &str = include_str!("data/tiny-meta.toml");
 
 /// META and DR pre-train through the real binary, and `chrono eval --task 5` right after picks
 /// the newest training run, fine-tunes it and writes eval-task5.csv.

@@ -127,29 +127,15 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
-const TINY: &str = r#"
-[run]
-kind = "meta"
-[env]
-beta = 3.0
-context = "inferred"
-[pretrain]
-epochs = 3
-eval-every = 3
-[schedule]
-warmup = 32
-update-every = 5
-[eval]
-episodes = 3
-[maddpg]
-batch-size = 16
-hidden = 8
-"#;
+/// tests/cli_train.rs's tiny META run at beta 3 with the inferred order.
+fn tiny() -> String {
+    format!("{}[env]\nbeta = 3.0\ncontext = \"inferred\"\n", include_str!("data/tiny-meta.toml"))
+}
 
 #[test]
 fn a_context_run_records_its_context_and_its_checkpoint_names_the_flag() {
     let w = tmp("run");
-    std::fs::write(w.join("meta.toml"), TINY).unwrap();
+    std::fs::write(w.join("meta.toml"), tiny()).unwrap();
     let o = chrono(&w, &["train", "--config", "meta.toml", "--seed", "1", "--out", "r"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let run_cfg: toml::Table = std::fs::read_to_string(w.join("r/config.toml")).unwrap().parse().unwrap();
@@ -185,7 +171,7 @@ fn a_context_run_records_its_context_and_its_checkpoint_names_the_flag() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 
     // Fine-tuning it under a config without the context names the keys.
-    std::fs::write(w.join("plain.toml"), TINY.replace("context = \"inferred\"\n", "")).unwrap();
+    std::fs::write(w.join("plain.toml"), tiny().replace("context = \"inferred\"\n", "")).unwrap();
     let o = chrono(&w, &["eval", "--task", "5", "--checkpoint", ck, "--config", "plain.toml", "--out", "bad"]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
@@ -203,7 +189,7 @@ fn a_context_run_records_its_context_and_its_checkpoint_names_the_flag() {
 #[test]
 fn bad_context_values_are_named() {
     let w = tmp("bad");
-    std::fs::write(w.join("meta.toml"), TINY.replace("\"inferred\"", "\"infered\"")).unwrap();
+    std::fs::write(w.join("meta.toml"), tiny().replace("\"inferred\"", "\"infered\"")).unwrap();
     let o = chrono(&w, &["train", "--config", "meta.toml", "--seed", "1"]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
