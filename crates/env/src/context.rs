@@ -24,6 +24,7 @@
 
 use crate::error::EnvError;
 use crate::params::{WorldParams, MAX_AGENTS};
+use crate::scenario;
 use crate::state::WorldState;
 use crate::task::Task;
 
@@ -136,12 +137,23 @@ impl OrderBelief {
     /// Returns how many agents' evidence contradicted every candidate left (0 with this env's
     /// own rewards; such an agent keeps its candidates).
     pub fn update(&mut self, p: &WorldParams, s: &WorldState, beta: f64, rewards: &[f64]) -> usize {
+        self.update_with(&scenario::distances(s), &scenario::collisions(p, s), beta, rewards)
+    }
+
+    /// [`OrderBelief::update`] from the step's distances and collision counts, as the reward
+    /// computed them.
+    pub fn update_with(
+        &mut self,
+        d: &[f64; MAX_AGENTS],
+        collisions: &[u32; MAX_AGENTS],
+        beta: f64,
+        rewards: &[f64],
+    ) -> usize {
         if beta <= 0.0 {
             return 0;
         }
         let mut contradicted = 0;
         let n = self.n;
-        let (d, collisions) = distances_and_collisions(p, s);
         for i in 0..n {
             let pen = -(rewards[i] + d[i] + collisions[i] as f64);
             let mut keep = 0u16;
@@ -214,17 +226,6 @@ impl OrderBelief {
     }
 }
 
-/// Every agent's distance to its landmark and its collision count, exactly as the reward
-/// computes them.
-pub fn distances_and_collisions(p: &WorldParams, s: &WorldState) -> ([f64; MAX_AGENTS], [u32; MAX_AGENTS]) {
-    let n = s.n;
-    let mut d = [0.0; MAX_AGENTS];
-    for (i, di) in d.iter_mut().enumerate().take(n) {
-        *di = s.dist_to_landmark(i);
-    }
-    (d, crate::scenario::collisions(p, s))
-}
-
 /// Oracle features of agent `i`: the true precedent's distance (0 when first), known = 1.
 pub fn oracle_features(task: &Task, i: usize, d: &[f64; MAX_AGENTS], out: &mut [f32]) {
     out[0] = task.precedent(i).map_or(0.0, |p| d[p]) as f32;
@@ -234,7 +235,7 @@ pub fn oracle_features(task: &Task, i: usize, d: &[f64; MAX_AGENTS], out: &mut [
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::{self, obs_dim, ScenarioParams};
+    use crate::scenario::{obs_dim, ScenarioParams};
     use crate::{EnvConfig, Policy, RandomPolicy, ScriptedPolicy};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;

@@ -76,19 +76,30 @@ impl Env {
         debug_assert_eq!(actions.len(), 2 * self.state.n);
         physics::step(&self.cfg.world, &mut self.state, actions, &mut self.clipped);
         scenario::observe(&self.cfg.world, &self.state, &mut self.obs);
-        scenario::reward(&self.cfg.world, &self.state, &self.task, self.cfg.scenario.beta, &mut self.rewards);
+        let d = scenario::distances(&self.state);
+        let collisions = scenario::collisions(&self.cfg.world, &self.state);
+        let beta = self.cfg.scenario.beta;
+        scenario::reward_from(&d, &collisions, &self.task, beta, &mut self.rewards);
         if self.cfg.scenario.context == OrderContext::Inferred {
-            let _contradicted = self.belief.update(&self.cfg.world, &self.state, self.cfg.scenario.beta, &self.rewards);
+            let contradicted = self.belief.update_with(&d, &collisions, beta, &self.rewards);
+            debug_assert_eq!(contradicted, 0, "the env's own rewards contradict every order");
         }
-        self.write_extras();
+        self.write_extras_with(&d);
         self.t += 1;
         self.t >= self.cfg.scenario.episode_len
     }
 
     /// Append the context's features, then the goal direction, to every agent's observation
     /// (nothing for the paper's observation).
-    #[inline]
     fn write_extras(&mut self) {
+        if self.cfg.scenario.context != OrderContext::None || self.cfg.scenario.goal_direction {
+            self.write_extras_with(&scenario::distances(&self.state));
+        }
+    }
+
+    /// [`Env::write_extras`] with the distances to the landmarks already computed.
+    #[inline]
+    fn write_extras_with(&mut self, d: &[f64; MAX_AGENTS]) {
         let ctx = self.cfg.scenario.context;
         let goal = self.cfg.scenario.goal_direction;
         if ctx == OrderContext::None && !goal {
@@ -97,17 +108,13 @@ impl Env {
         let n = self.state.n;
         let base = obs_dim(n);
         let stride = self.cfg.scenario.obs_dim();
-        let mut d = [0.0; MAX_AGENTS];
-        for (i, di) in d.iter_mut().enumerate().take(n) {
-            *di = self.state.dist_to_landmark(i);
-        }
         let k = ctx.features();
         for i in 0..n {
             let out = &mut self.obs[i * stride + base..(i + 1) * stride];
             match ctx {
                 OrderContext::None => {}
-                OrderContext::Oracle => oracle_features(&self.task, i, &d, &mut out[..k]),
-                OrderContext::Inferred => self.belief.features(i, &d, &mut out[..k]),
+                OrderContext::Oracle => oracle_features(&self.task, i, d, &mut out[..k]),
+                OrderContext::Inferred => self.belief.features(i, d, &mut out[..k]),
             }
             if goal {
                 let s = &self.state;

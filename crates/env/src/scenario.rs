@@ -203,19 +203,30 @@ pub fn observe_with(s: &WorldState, occupied: &[f32; MAX_AGENTS], obs: &mut [f32
 /// precedent in `task` (no order term for the first agent of the order).
 #[inline]
 pub fn reward(p: &WorldParams, s: &WorldState, task: &Task, beta: f64, rewards: &mut [f64]) {
-    let n = s.n;
-    let mut d = [0.0; MAX_AGENTS];
-    for (i, di) in d.iter_mut().enumerate().take(n) {
-        *di = s.dist_to_landmark(i);
-    }
-    let collisions = collisions(p, s);
-    for i in 0..n {
+    reward_from(&distances(s), &collisions(p, s), task, beta, rewards);
+}
+
+/// [`reward`] from the distances and collision counts already computed (the env shares them
+/// with the order inference instead of computing them twice).
+#[inline]
+pub fn reward_from(d: &[f64; MAX_AGENTS], collisions: &[u32; MAX_AGENTS], task: &Task, beta: f64, rewards: &mut [f64]) {
+    for (i, r) in rewards.iter_mut().enumerate() {
         let order = match task.precedent(i) {
             Some(j) => beta * (d[j] - d[i]).max(0.0),
             None => 0.0,
         };
-        rewards[i] = -d[i] - collisions[i] as f64 - order;
+        *r = -d[i] - collisions[i] as f64 - order;
     }
+}
+
+/// Every agent's distance to its own landmark, `d_i` of [`reward`].
+#[inline]
+pub fn distances(s: &WorldState) -> [f64; MAX_AGENTS] {
+    let mut d = [0.0; MAX_AGENTS];
+    for (i, di) in d.iter_mut().enumerate().take(s.n) {
+        *di = s.dist_to_landmark(i);
+    }
+    d
 }
 
 /// Every agent's collision count: the other agents overlapping it (centres strictly closer than
