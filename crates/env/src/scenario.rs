@@ -56,6 +56,9 @@ pub struct ScenarioParams {
 /// to rest short of its landmark (docs/REPRODUCTION.md, "What the gap ... is made of").
 pub const GOAL_DIRECTION_SCALE: f64 = 0.01;
 
+/// Extra observation floats per agent with `goal_direction`: the softened direction's x and y.
+pub const GOAL_DIRECTION_FEATURES: usize = 2;
+
 impl Default for ScenarioParams {
     fn default() -> Self {
         ScenarioParams {
@@ -72,7 +75,7 @@ impl Default for ScenarioParams {
 impl ScenarioParams {
     /// Length of one agent's observation: [`obs_dim`] plus the context's and the goal direction's features.
     pub const fn obs_dim(&self) -> usize {
-        obs_dim(self.n_agents) + self.context.features() + if self.goal_direction { 2 } else { 0 }
+        obs_dim(self.n_agents) + self.context.features() + if self.goal_direction { GOAL_DIRECTION_FEATURES } else { 0 }
     }
 
     /// Check every value; the error names the parameter.
