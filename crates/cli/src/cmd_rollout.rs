@@ -136,7 +136,7 @@ pub fn named_policy(name: &str, env: &Env) -> Result<Box<dyn Policy>> {
                 ))
                 .into());
             }
-            Box::new(ScriptedPolicy::order_free(task, beta))
+            Box::new(ScriptedPolicy::order_free(task, &env.config().scenario)?)
         }
         path if std::path::Path::new(path).is_file() => {
             let (n, d, h) = chrono_maddpg::read_dims(path).with_context(|| format!("--policy {path}"))?;

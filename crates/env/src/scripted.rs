@@ -8,8 +8,10 @@
 use nalgebra::Vector2;
 use rand_chacha::ChaCha8Rng;
 
+use crate::context::OrderContext;
+use crate::error::EnvError;
 use crate::policy::Policy;
-use crate::scenario::obs_dim;
+use crate::scenario::{obs_dim, ScenarioParams};
 use crate::task::Task;
 
 type V2 = Vector2<f64>;
@@ -54,8 +56,26 @@ impl ScriptedPolicy {
     /// its observation's context features ([`crate::context`]) instead of its true precedent's
     /// distance. On an env with `OrderContext::Inferred` it measures what inferring the order from
     /// rewards costs a controller that otherwise knows what to do. `task` only gives the team size.
-    pub fn order_free(task: Task, beta: f64) -> Self {
-        ScriptedPolicy { from_context: true, ..Self::new(task, beta) }
+    ///
+    /// The wait distance is the first float after the paper's observation, so `scenario` must
+    /// have a context (`inferred` or `oracle`): without one that float is absent, or, with
+    /// `goal-direction`, a different feature that would be misread silently.
+    pub fn order_free(task: Task, scenario: &ScenarioParams) -> Result<Self, EnvError> {
+        if scenario.context == OrderContext::None {
+            return Err(EnvError::range(
+                "env.context",
+                scenario.context.name(),
+                "the order-free scripted controller reads the context's wait distance: needs \"inferred\" or \"oracle\"",
+            ));
+        }
+        if task.n_agents() != scenario.n_agents {
+            return Err(EnvError::range(
+                "env.agents",
+                scenario.n_agents,
+                format!("must match the task's {} agents", task.n_agents()),
+            ));
+        }
+        Ok(ScriptedPolicy { from_context: true, ..Self::new(task, scenario.beta) })
     }
     /// The same with explicit gains.
     pub fn with_gains(task: Task, beta: f64, gains: ScriptedGains) -> Self {
@@ -81,7 +101,8 @@ impl Policy for ScriptedPolicy {
             let hold = if !self.hold_back {
                 0.0
             } else if self.from_context {
-                assert!(d > obs_dim(n), "an order-free scripted controller needs an env with a context");
+                // `order_free` checked the scenario has a context; a shorter observation here is a
+                // caller feeding another env's observations, a bug, so index and let it panic.
                 o[obs_dim(n)] as f64
             } else {
                 match self.task.precedent(i) {
@@ -101,5 +122,27 @@ impl Policy for ScriptedPolicy {
             actions[2 * i] = a.x.clamp(-1.0, 1.0) as f32;
             actions[2 * i + 1] = a.y.clamp(-1.0, 1.0) as f32;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn order_free_needs_a_context_and_the_right_team() {
+        let task = Task::from_index(3, 4).unwrap();
+        let paper = ScenarioParams::default();
+        let err = ScriptedPolicy::order_free(task, &paper).unwrap_err().to_string();
+        assert!(err.starts_with("env.context = none:"), "{err}");
+        // goal-direction adds floats after the paper's observation, but not a wait distance.
+        let goal = ScenarioParams { goal_direction: true, ..paper };
+        assert!(ScriptedPolicy::order_free(task, &goal).is_err());
+        for context in [OrderContext::Inferred, OrderContext::Oracle] {
+            assert!(ScriptedPolicy::order_free(task, &ScenarioParams { context, ..paper }).is_ok());
+        }
+        let n4 = ScenarioParams { n_agents: 4, context: OrderContext::Inferred, ..paper };
+        let err = ScriptedPolicy::order_free(task, &n4).unwrap_err().to_string();
+        assert!(err.starts_with("env.agents = 4:"), "{err}");
     }
 }
