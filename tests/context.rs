@@ -54,12 +54,16 @@ fn order_free_scripted_on_the_oracle_context_is_the_scripted_controller() {
     for (n, k) in [(3, 4), (3, 5), (4, 18)] {
         let task = Task::from_index(n, k).unwrap();
         let with_order = returns(&cfg(n, 3.0, OrderContext::None), task, &mut ScriptedPolicy::new(task, 3.0));
-        let oracle = returns(&cfg(n, 3.0, OrderContext::Oracle), task, &mut ScriptedPolicy::order_free(task, 3.0));
+        let oracle_cfg = cfg(n, 3.0, OrderContext::Oracle);
+        let mut free = ScriptedPolicy::order_free(task, &oracle_cfg.scenario).unwrap();
+        let oracle = returns(&oracle_cfg, task, &mut free);
         // The same controller up to rounding: the scripted one measures the precedent's distance
         // from the f32 observation, the oracle feature is the f64 distance rounded to f32.
         let far = |a: &[f64], b: &[f64]| a.iter().zip(b).filter(|(x, y)| (*x - *y).abs() > 1e-4).count();
         assert_eq!(far(&with_order, &oracle), 0, "n {n} task {k}: {with_order:?} vs {oracle:?}");
-        let inferred = returns(&cfg(n, 3.0, OrderContext::Inferred), task, &mut ScriptedPolicy::order_free(task, 3.0));
+        let inferred_cfg = cfg(n, 3.0, OrderContext::Inferred);
+        let mut free = ScriptedPolicy::order_free(task, &inferred_cfg.scenario).unwrap();
+        let inferred = returns(&inferred_cfg, task, &mut free);
         assert!(far(&with_order, &inferred) > 0, "n {n} task {k}: inference changes some episodes");
     }
 }
