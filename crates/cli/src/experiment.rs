@@ -247,3 +247,54 @@ mod tests {
         assert!(shard(Some("x")).is_err());
     }
 }
+
+/// Every file shipped in configs/ loads and validates the way `chrono train`, `chrono eval` and
+/// `chrono experiment` would read it, so a renamed key or an out-of-range value in a config a
+/// user runs by name fails here rather than minutes into their run.
+#[cfg(test)]
+mod shipped_configs {
+    use super::*;
+    use crate::config;
+
+    fn shipped() -> Vec<PathBuf> {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+        let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+            .collect();
+        files.sort();
+        files
+    }
+
+    #[test]
+    fn every_shipped_config_loads() {
+        let files = shipped();
+        assert!(files.len() >= 20, "configs/ holds the shipped configs: {files:?}");
+        let mut experiments = 0;
+        for path in &files {
+            let text = std::fs::read_to_string(path).unwrap();
+            let table: toml::Table = text.parse().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            if !table.contains_key("experiment") {
+                let r = config::load(path, &[]).unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
+                r.for_finetuning();
+                continue;
+            }
+            experiments += 1;
+            let c = load(path).unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
+            let finetune: Vec<String> = c.set.iter().chain(&c.finetune_set).cloned().collect();
+            for cfg in [&c.meta, &c.dr] {
+                let what = format!("{} via {}", cfg.display(), path.display());
+                let pre = config::load(cfg, &c.set).unwrap_or_else(|e| panic!("{what}: {e:#}"));
+                let ft = config::load(cfg, &finetune).unwrap_or_else(|e| panic!("{what} (fine-tuning): {e:#}"));
+                ft.for_finetuning();
+                let n = pre.env.scenario.n_agents;
+                for &t in &c.test_tasks {
+                    assert!(chrono_env::Task::from_index(n, t).is_ok(), "{what}: test task {t} does not exist for {n} agents");
+                }
+            }
+            assert!(!plan(&c, Path::new("out"), None).is_empty(), "{}", path.display());
+        }
+        assert!(experiments >= 10, "{experiments} experiment files");
+    }
+}
