@@ -28,6 +28,11 @@ def decompose(path, beta, order):
     steps = max(k[1] for k in pos)
     tot = defaultdict(float)
     final = []
+    # Final distance by place in the order (first, second, ...): at beta <= 1 a follower's reward
+    # -max(d_i, d_p) does not depend on d_i while it is closer than its precedent, so only the
+    # first agent is paid for precision; this shows who rests short.
+    by_place = defaultdict(list)
+    place = {a: k for k, a in enumerate(order)}
     for e in range(episodes):
         for t in range(1, steps + 1):
             d = [math.hypot(pos[(e, t, i)][0] - lm[(e, i)][0], pos[(e, t, i)][1] - lm[(e, i)][1]) for i in range(n)]
@@ -40,9 +45,11 @@ def decompose(path, beta, order):
                 tot["collisions"] += -r - d[i] - o
                 if t == steps:
                     final.append(d[i])
+                    by_place[place[i]].append(d[i])
     final.sort()
     per = {k: v / episodes for k, v in tot.items()}
-    return per, final[len(final) // 2], sum(final) / len(final)
+    places = [sorted(by_place[k])[len(by_place[k]) // 2] for k in range(n)]
+    return per, final[len(final) // 2], sum(final) / len(final), places
 
 
 def main():
@@ -50,10 +57,11 @@ def main():
         sys.exit(__doc__)
     beta = float(sys.argv[1])
     order = [int(x) for x in sys.argv[2].strip("()").split(",")]
-    print("trace | return | distance | order | collisions | final distance median | mean")
+    print("trace | return | distance | order | collisions | final distance median | mean | median by place in the order (first, second, ...)")
     for p in sys.argv[3:]:
-        per, med, mean = decompose(p, beta, order)
-        print(f"{p} | {per['return']:.2f} | {per['distance']:.2f} | {per['order']:.2f} | {per['collisions']:.2f} | {med:.4f} | {mean:.4f}")
+        per, med, mean, places = decompose(p, beta, order)
+        by = " / ".join(f"{x:.4f}" for x in places)
+        print(f"{p} | {per['return']:.2f} | {per['distance']:.2f} | {per['order']:.2f} | {per['collisions']:.2f} | {med:.4f} | {mean:.4f} | {by}")
 
 
 if __name__ == "__main__":
