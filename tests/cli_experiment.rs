@@ -36,6 +36,27 @@ fn ok(o: Output) -> String {
     String::from_utf8_lossy(&o.stderr).to_string()
 }
 
+/// `tables.md` without the adaptation tables' wall-time column: the only number in it that is
+/// measured rather than computed from the runs (a re-run one under load takes longer).
+fn tables_md(dir: &Path) -> String {
+    let text = std::fs::read_to_string(dir.join("tables.md")).unwrap();
+    let mut in_wall_table = false;
+    let mut out = String::new();
+    for line in text.lines() {
+        if line.starts_with('|') && line.trim_end().ends_with("| wall s |") {
+            in_wall_table = true;
+        } else if !line.starts_with('|') {
+            in_wall_table = false;
+        }
+        match line.trim_end().strip_suffix('|').and_then(|l| l.rfind('|').map(|k| &l[..=k])) {
+            Some(head) if in_wall_table => out.push_str(head),
+            _ => out.push_str(line),
+        }
+        out.push('\n');
+    }
+    out
+}
+
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
@@ -47,7 +68,9 @@ fn tiny_experiment_end_to_end_resume_and_shards() {
     let a = d.join("single");
     let err = ok(chrono(&["experiment", "--config", s(&cfg), "--out", s(&a), "--jobs", "2"]));
     assert!(err.contains("16 runs, 0 already finished, 16 to do"), "{err}");
-    let tables = std::fs::read_to_string(a.join("tables.md")).unwrap();
+    let tables = tables_md(&a);
+    let raw = std::fs::read_to_string(a.join("tables.md")).unwrap();
+    assert!(raw.contains("| wall s |") && raw.len() > tables.len(), "the wall column is there, and masked");
     assert!(tables.contains("Table 1") && tables.contains("Table 2"), "{tables}");
     for m in ["| META |", "| DR |", "| RANDOM |", "Welch", "Interquartile mean", "scripted"] {
         assert!(tables.contains(m), "{m} missing:\n{tables}");
@@ -79,7 +102,7 @@ fn tiny_experiment_end_to_end_resume_and_shards() {
     std::fs::remove_file(cut.join("checkpoint.safetensors")).unwrap();
     let err = ok(chrono(&["experiment", "--config", s(&cfg), "--out", s(&a)]));
     assert!(err.contains("15 already finished, 1 to do"), "{err}");
-    assert_eq!(std::fs::read_to_string(a.join("tables.md")).unwrap(), tables, "same seed, same run, same table");
+    assert_eq!(tables_md(&a), tables, "same seed, same run, same table");
 
     // A run interrupted after saving a state is resumed, not restarted, and ends the same.
     let c = d.join("interrupted");
@@ -95,7 +118,7 @@ fn tiny_experiment_end_to_end_resume_and_shards() {
     ok(chrono(&["experiment", "--config", s(&cfg), "--out", s(&c)]));
     let log = std::fs::read_to_string(c.join("logs/pretrain__meta__s1.log")).unwrap();
     assert!(log.contains("resuming"), "{log}");
-    assert_eq!(std::fs::read_to_string(c.join("tables.md")).unwrap(), tables, "resumed run == uninterrupted run");
+    assert_eq!(tables_md(&c), tables, "resumed run == uninterrupted run");
 
     // The plan, and two shards that together cover it exactly once.
     let plan =
@@ -125,7 +148,7 @@ fn tiny_experiment_end_to_end_resume_and_shards() {
     assert!(err.contains("chrono report"), "tells how to merge: {err}");
     ok(chrono(&["experiment", "--config", s(&cfg), "--out", s(&b), "--shard", "1/2"]));
     ok(chrono(&["report", s(&b)]));
-    assert_eq!(std::fs::read_to_string(b.join("tables.md")).unwrap(), tables, "merged report == single-machine report");
+    assert_eq!(tables_md(&b), tables, "merged report == single-machine report");
     assert_eq!(std::fs::read(b.join("fig6-task4.svg")).unwrap(), std::fs::read(a.join("fig6-task4.svg")).unwrap());
 
     // A fine-tuning variant over the same pre-trained checkpoints: no pre-training runs, the
