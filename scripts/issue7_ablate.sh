@@ -7,7 +7,9 @@
 #   scripts/issue7_ablate.sh EXPERIMENT.toml PRETRAINED_DIR VAL_TASK OUT [VARIANT...]
 #   e.g. scripts/issue7_ablate.sh configs/paper.toml runs/paper10 3 runs/issue7/beta1
 #
-# SEEDS (default 10) pre-trained seeds are used. Variants: name=override,override,... (finetune.* keys, see crates/meta/src/finetune.rs).
+# SEEDS (default 10) pre-trained seeds are used. Variants: name=override,override,... (finetune.* keys, see crates/meta/src/finetune.rs),
+# applied on top of the experiment file's own finetune-set; "paper" adds nothing (so it is the paper's fine-tuning only
+# for files without a finetune-set, and its heading says which).
 set -euo pipefail
 bin=${CHRONO:-target/release/chrono}
 exp=$1 pre=$2 val=$3 out=$4
@@ -64,7 +66,9 @@ for v in "${variants[@]}"; do
   "$bin" experiment --config "$exp" --seeds "${SEEDS:-10}" --pretrained "$pre" --test-tasks "$val" --out "$out/$v" "${args[@]}" >/dev/null 2>"$out.$v.log" \
     || { echo "$v failed: see $out.$v.log" >&2; exit 1; }
   what=${V[$v]}
-  [ -n "$what" ] || what="the paper's fine-tuning"
+  # "paper" adds nothing: the experiment file's own fine-tuning, the paper's unless the file sets finetune-set.
+  own=$(grep -E '^finetune-set' "$exp" || true)
+  [ -n "$what" ] || what=${own:-"the paper's fine-tuning"}
   echo "### $v ($what)"
   awk '/^Adaptation:/{on=1; next} on && /^\| (META|DR|RANDOM) \|/{print} on && /^$/ && seen{exit} on && /^\|/{seen=1}' "$out/$v/tables.md"
 done
