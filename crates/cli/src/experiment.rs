@@ -290,7 +290,10 @@ mod shipped_configs {
                 ft.for_finetuning();
                 let n = pre.env.scenario.n_agents;
                 for &t in &c.test_tasks {
-                    assert!(chrono_env::Task::from_index(n, t).is_ok(), "{what}: test task {t} does not exist for {n} agents");
+                    assert!(
+                        chrono_env::Task::from_index(n, t).is_ok(),
+                        "{what}: test task {t} does not exist for {n} agents"
+                    );
                 }
             }
             assert!(!plan(&c, Path::new("out"), None).is_empty(), "{}", path.display());

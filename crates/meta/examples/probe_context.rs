@@ -18,8 +18,11 @@ fn main() {
             let scenario = ScenarioParams { n_agents: n, beta, context: ctx, ..Default::default() };
             let cfg = EnvConfig { scenario, ..Default::default() };
             let mut env = cfg.init(task).unwrap();
-            let mut p =
-                if free { ScriptedPolicy::order_free(task, &scenario).unwrap() } else { ScriptedPolicy::new(task, beta) };
+            let mut p = if free {
+                ScriptedPolicy::order_free(task, &scenario).unwrap()
+            } else {
+                ScriptedPolicy::new(task, beta)
+            };
             let s = evaluate(&mut env, &[task], &mut p, &EvalConfig::default()).unwrap();
             line += &format!(" {name} {:.2}", s.mean);
         }
