@@ -57,6 +57,8 @@ declare -A V=(
   [plus-noise0.2]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,finetune.noise-std=0.2"
 )
 variants=("$@")
+# "paper" adds nothing: the experiment file's own fine-tuning, the paper's unless the file sets finetune-set.
+own=$(grep -E '^finetune-set' "$exp" || true)
 [ ${#variants[@]} -gt 0 ] || variants=(paper lr1e-3 lr3e-4 lr1e-4 decay lr1e-3-decay lr3e-4-decay actor1e-4-critic1e-3 critic-warmup lr1e-3-noise0.05)
 for v in "${variants[@]}"; do
   [ -n "${V[$v]+x}" ] || { echo "unknown variant $v (known: ${!V[*]})" >&2; exit 2; }
@@ -66,8 +68,6 @@ for v in "${variants[@]}"; do
   "$bin" experiment --config "$exp" --seeds "${SEEDS:-10}" --pretrained "$pre" --test-tasks "$val" --out "$out/$v" "${args[@]}" >/dev/null 2>"$out.$v.log" \
     || { echo "$v failed: see $out.$v.log" >&2; exit 1; }
   what=${V[$v]}
-  # "paper" adds nothing: the experiment file's own fine-tuning, the paper's unless the file sets finetune-set.
-  own=$(grep -E '^finetune-set' "$exp" || true)
   [ -n "$what" ] || what=${own:-"the paper's fine-tuning"}
   echo "### $v ($what)"
   awk '/^Adaptation:/{on=1; next} on && /^\| (META|DR|RANDOM) \|/{print} on && /^$/ && seen{exit} on && /^\|/{seen=1}' "$out/$v/tables.md"
