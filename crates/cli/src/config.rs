@@ -149,8 +149,13 @@ pub fn parse(name: &str, text: &str, sets: &[String]) -> Result<Resolved> {
         let line = e.span().map(|s| format!(":{}", line_of(text, s.start))).unwrap_or_default();
         return Err(Usage(format!("{name}{line}: {}", explain(e.message()))).into());
     }
+    // One override at a time, so that a bad value is reported with the `--set` that gave it
+    // (serde's message for a bad enum value names neither the key nor the line).
     for s in sets {
         apply_set(&mut table, s)?;
+        if let Err(e) = Config::deserialize(toml::Value::Table(table.clone())) {
+            return Err(Usage(format!("{name} with --set {s}: {}", explain(e.message()))).into());
+        }
     }
     let cfg: Config = Config::deserialize(toml::Value::Table(table))
         .map_err(|e| Usage(format!("{name} with --set: {}", explain(e.message()))))?;
@@ -314,6 +319,14 @@ mod tests {
         assert_eq!(r.cfg.maddpg.actor_lr, 0.001);
         let e = parse("x.toml", "", &["run.seed=18446744073709551615".into()]).unwrap_err().to_string();
         assert!(e.contains("run.seed = 18446744073709551615: must be at most 9223372036854775807"), "{e}");
+        // A bad enum value names the --set that gave it (serde's message names no key).
+        let sets = ["env.beta=2".to_string(), "maddpg.actor-prior=PD".into(), "env.agents=4".into()];
+        let e = parse("x.toml", "", &sets).unwrap_err().to_string();
+        assert_eq!(e, "x.toml with --set maddpg.actor-prior=PD: unknown variant `PD`, expected `none` or `pd`");
+        let r = parse("x.toml", "", &["maddpg.actor-prior=pd".into()]).unwrap();
+        assert_eq!(r.cfg.maddpg.actor_prior, chrono_maddpg::ActorPrior::Pd);
+        let e = err("[maddpg]\nactor-prior = \"PD\"\n");
+        assert!(e.starts_with("x.toml:2: unknown variant `PD`"), "{e}");
     }
 
     #[test]

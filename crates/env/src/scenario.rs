@@ -30,6 +30,15 @@ pub const fn obs_dim(n: usize) -> usize {
     5 * n + 2
 }
 
+/// Index of an agent's own velocity (x, then y) in its observation ([`observe_with`]).
+pub const VELOCITY_OBS: usize = 0;
+
+/// Index of agent `i`'s own landmark, relative to the agent (x, then y), in its observation
+/// ([`observe_with`]: velocity, position, then every landmark in agent order).
+pub const fn own_landmark_obs(i: usize) -> usize {
+    4 + 2 * i
+}
+
 /// What defines a scenario apart from its task: team size, beta, landmark separation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ScenarioParams {

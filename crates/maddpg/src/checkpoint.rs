@@ -7,7 +7,7 @@
 //! (i64, shape `[1]`). Weights are `[N, in, out]`, biases `[N, out]`; with twin critics the critic
 //! tensors stack `2N` critics (`[2N, in, out]`). The header metadata has one key, `format` =
 //! `chrono-maddpg/1 n_agents=N obs_dim=D hidden=H`, followed by ` critics=2` for twin critics
-//! only (so one-critic files are byte for byte what they were; one key so that the header
+//! only and ` prior=pd` for actors with the PD output prior only (so one-critic, prior-free files are byte for byte what they were; one key so that the header
 //! bytes are deterministic; [`read_dims`] parses it); loading checks names and
 //! shapes against what the caller expects and fails with a typed error naming the file and
 //! the tensor.
@@ -23,6 +23,7 @@ use crate::config::MaddpgConfig;
 use crate::error::{Error, Result};
 use crate::learner::Maddpg;
 use crate::params::ParamLayout;
+use crate::prior::ActorPrior;
 use crate::snapshot::ActorSnapshot;
 
 /// Value of the `format` metadata key.
@@ -136,6 +137,18 @@ impl<'a> Reader<'a> {
             .unwrap_or(1)
     }
 
+    /// The actors' output term the header records (`prior=pd`; absent = none, every file
+    /// written before the prior existed). An unknown spelling is an error naming the file.
+    fn actor_prior(&self) -> Result<ActorPrior> {
+        match self.format.split_whitespace().find_map(|kv| kv.strip_prefix("prior=")) {
+            None => Ok(ActorPrior::None),
+            Some(v) => ActorPrior::from_name(v).ok_or_else(|| Error::CheckpointFormat {
+                path: self.path.to_path_buf(),
+                reason: format!("unknown actor prior {v:?} in the header (known: none, pd)"),
+            }),
+        }
+    }
+
     fn scalar_i64(&self, name: &str) -> Result<i64> {
         let t = self.view(name, Dtype::I64, &[1])?;
         let b = t.data();
@@ -180,7 +193,8 @@ impl Checkpoint {
         if found != critics_per_agent {
             return Err(Error::CheckpointCritics { path: path.to_path_buf(), found, wanted: critics_per_agent });
         }
-        let layout = ParamLayout::with_critics(n_agents, obs_dim, hidden, critics_per_agent);
+        let layout =
+            ParamLayout::with_critics(n_agents, obs_dim, hidden, critics_per_agent).with_prior(r.actor_prior()?);
         let all = 0..layout.specs.len();
         let online = r.flat(&layout, PREFIXES[0], all.clone())?;
         let target = r.flat(&layout, PREFIXES[1], all.clone())?;
@@ -201,7 +215,7 @@ impl Checkpoint {
         let path = path.as_ref();
         let bytes = read_file(path)?;
         let r = Reader::new(path, &bytes)?;
-        let layout = ParamLayout::new(n_agents, obs_dim, hidden);
+        let layout = ParamLayout::new(n_agents, obs_dim, hidden).with_prior(r.actor_prior()?);
         let actor = r.flat(&layout, "", 0..crate::params::ix::CRITIC)?;
         Ok(ActorSnapshot::from_flat(&layout, &actor))
     }
@@ -245,6 +259,9 @@ fn save_parts(path: &Path, layout: &ParamLayout, flats: [&[f32]; 4], adam_step: 
         format!("{FORMAT} n_agents={} obs_dim={} hidden={}", layout.n_agents, layout.obs_dim, layout.hidden);
     if layout.critics_per_agent != 1 {
         format.push_str(&format!(" critics={}", layout.critics_per_agent));
+    }
+    if layout.actor_prior != ActorPrior::None {
+        format.push_str(&format!(" prior={}", layout.actor_prior.name()));
     }
     let meta: HashMap<String, String> = HashMap::from([("format".to_string(), format)]);
     let bytes = safetensors::tensor::serialize(views, Some(meta)).map_err(fmt_err)?;
@@ -307,13 +324,13 @@ pub fn read_dims(path: impl AsRef<Path>) -> Result<(usize, usize, usize)> {
     let mut dims = [None; 3];
     for kv in it {
         let (k, v) = kv.split_once('=').ok_or_else(|| bad(format!("bad metadata entry {kv:?}")))?;
-        let v: usize = v.parse().map_err(|_| bad(format!("bad metadata entry {kv:?}")))?;
-        match k {
-            "n_agents" => dims[0] = Some(v),
-            "obs_dim" => dims[1] = Some(v),
-            "hidden" => dims[2] = Some(v),
-            _ => {}
-        }
+        let slot = match k {
+            "n_agents" => &mut dims[0],
+            "obs_dim" => &mut dims[1],
+            "hidden" => &mut dims[2],
+            _ => continue,
+        };
+        *slot = Some(v.parse().map_err(|_| bad(format!("bad metadata entry {kv:?}")))?);
     }
     match dims {
         [Some(n), Some(d), Some(h)] => Ok((n, d, h)),
@@ -469,6 +486,43 @@ mod tests {
         assert_eq!(meta.metadata().as_ref().unwrap()["format"], "chrono-maddpg/1 n_agents=3 obs_dim=5 hidden=8");
         let err = Maddpg::load(&cfg, &p1, 3, 5).unwrap_err().to_string();
         assert!(err.contains("1 critic(s) per agent, the config 2 (maddpg.twin-critics = true)"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_pd_prior_is_in_the_header_and_must_match_the_config() {
+        let dir = std::env::temp_dir().join(format!("chrono-prior-ckpt-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let cfg = MaddpgConfig { hidden: 8, actor_prior: ActorPrior::Pd, ..Default::default() };
+        // obs_dim(3) = 17: the prior reads the env's own-landmark floats.
+        let m = cfg.init(3, 17, &mut ChaCha8Rng::seed_from_u64(4)).unwrap();
+        let path = dir.join("pd.safetensors");
+        m.save(&path).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let (_, meta) = SafeTensors::read_metadata(&bytes).unwrap();
+        assert_eq!(
+            meta.metadata().as_ref().unwrap()["format"],
+            "chrono-maddpg/1 n_agents=3 obs_dim=17 hidden=8 prior=pd"
+        );
+        assert_eq!(read_dims(&path).unwrap(), (3, 17, 8));
+        let back = Maddpg::load(&cfg, &path, 3, 17).unwrap();
+        assert_eq!(back.to_checkpoint(), m.to_checkpoint());
+        // Acting from the file alone (chrono rollout --policy) applies the recorded prior.
+        let snap = Checkpoint::load_actors(&path, 3, 17, 8).unwrap();
+        assert_eq!(snap.prior(), ActorPrior::Pd);
+        assert_eq!(snap, m.actor_snapshot());
+        // A config without the prior refuses the file, naming the key.
+        let none = MaddpgConfig { actor_prior: ActorPrior::None, ..cfg.clone() };
+        let err = Maddpg::load(&none, &path, 3, 17).unwrap_err().to_string();
+        assert!(err.contains("maddpg.actor-prior"), "{err}");
+        // An unknown prior in the header is a format error naming the file.
+        let mut corrupt = bytes.clone();
+        let at = corrupt.windows(8).position(|w| w == b"prior=pd").unwrap();
+        corrupt[at + 6..at + 8].copy_from_slice(b"xx");
+        let bad = dir.join("bad.safetensors");
+        std::fs::write(&bad, &corrupt).unwrap();
+        let err = Checkpoint::load_actors(&bad, 3, 17, 8).unwrap_err().to_string();
+        assert!(err.contains("bad.safetensors") && err.contains("unknown actor prior \"xx\""), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

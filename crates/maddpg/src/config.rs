@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::learner::Maddpg;
 use crate::noise::NoiseConfig;
+use crate::prior::ActorPrior;
 
 /// Hyper-parameters of MADDPG (paper section 3.3.1, eq. 8-10). A TOML `[maddpg]` table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -68,6 +69,10 @@ pub struct MaddpgConfig {
     /// Critic updates per actor update; the actors and all target networks move only on every
     /// `policy-delay`-th update (TD3's delayed policy update). Default 1 (MADDPG; TD3: 2).
     pub policy_delay: u64,
+    /// A fixed term added to every actor's pre-activation output: `"none"` (MADDPG's actor, the
+    /// default) or `"pd"` (a residual on a PD law towards the agent's own landmark, with the
+    /// scripted controller's gains; issue 7, session 6; see [`ActorPrior`]).
+    pub actor_prior: ActorPrior,
 }
 
 impl Default for MaddpgConfig {
@@ -90,6 +95,7 @@ impl Default for MaddpgConfig {
             target_noise: 0.0,
             target_noise_clip: 0.5,
             policy_delay: 1,
+            actor_prior: ActorPrior::None,
         }
     }
 }

@@ -43,7 +43,6 @@ fn mask(x: f32, h: f32) -> f32 {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Act {
     Relu,
-    Tanh,
     Identity,
 }
 
@@ -73,7 +72,6 @@ impl InplaceOp2 for BiasAct {
             for zr in zg.chunks_exact_mut(h) {
                 match self.0 {
                     Act::Relu => zr.iter_mut().zip(bg).for_each(|(z, &b)| *z = (*z + b).max(0.0)),
-                    Act::Tanh => zr.iter_mut().zip(bg).for_each(|(z, &b)| *z = (*z + b).tanh()),
                     Act::Identity => zr.iter_mut().zip(bg).for_each(|(z, &b)| *z += b),
                 }
             }
@@ -302,11 +300,6 @@ mod tests {
         assert_eq!(relu_bwd(c.copy()?, &h)?.to_vec3::<f32>()?, want.to_vec3::<f32>()?);
         let want = z.sum_keepdim(1)?;
         assert_eq!(sum_rows(&z)?.to_vec3::<f32>()?, want.to_vec3::<f32>()?);
-        let t = bias_act(z.copy()?, &b, Act::Tanh)?.to_vec3::<f32>()?;
-        let want = z.broadcast_add(&b)?.tanh()?.to_vec3::<f32>()?;
-        for (x, y) in t.iter().flatten().flatten().zip(want.iter().flatten().flatten()) {
-            assert!((x - y).abs() < 1e-6);
-        }
         Ok(())
     }
 

@@ -86,7 +86,8 @@ fn to_vec(t: &Tensor) -> Result<Vec<f32>> {
 impl Maddpg {
     /// Fresh learner (use [`MaddpgConfig::init`], which validates `cfg` first).
     pub(crate) fn new(cfg: MaddpgConfig, n_agents: usize, obs_dim: usize, rng: &mut ChaCha8Rng) -> Result<Self> {
-        let layout = ParamLayout::with_critics(n_agents, obs_dim, cfg.hidden, cfg.critics_per_agent());
+        let layout = ParamLayout::with_critics(n_agents, obs_dim, cfg.hidden, cfg.critics_per_agent())
+            .with_prior(cfg.actor_prior);
         let online = layout.init(rng);
         Self::from_parts(cfg, layout, online.clone(), online, None, 0)
     }
@@ -118,6 +119,13 @@ impl Maddpg {
                 what: "critics per agent (maddpg.twin-critics vs parameters)",
                 expected: cfg.critics_per_agent().to_string(),
                 got: layout.critics_per_agent.to_string(),
+            });
+        }
+        if layout.actor_prior != cfg.actor_prior {
+            return Err(Error::Mismatch {
+                what: "actor output prior (maddpg.actor-prior vs parameters)",
+                expected: cfg.actor_prior.name().to_string(),
+                got: layout.actor_prior.name().to_string(),
             });
         }
         let len = layout.total_len;
@@ -296,8 +304,10 @@ impl Maddpg {
         let dev = Device::Cpu;
         let actor = Net::from_flat(&self.layout, &self.online, 0, &dev)?;
         let x = Tensor::from_slice(obs, (n, 1, d), &dev)?;
-        let out = actor.forward(&x, Act::Tanh)?.out;
-        read_into(&out, actions)
+        read_into(&actor.forward(&x, Act::Identity)?.out, actions)?;
+        self.layout.actor_prior.add_stacked(obs, d, 1, 0, 1, actions);
+        actions.iter_mut().for_each(|a| *a = a.tanh());
+        Ok(())
     }
 
     /// [`Maddpg::act_deterministic`] plus Gaussian noise of standard deviation `std`, clipped to
@@ -407,7 +417,7 @@ impl Maddpg {
     /// to B=1024 without chunking).
     pub(crate) fn critic_grads(&mut self, batch: &Batch, rng: &mut ChaCha8Rng) -> Result<(Vec<f32>, Vec<f32>)> {
         let l = &self.layout;
-        let (n, d, b) = (l.n_agents, l.obs_dim, batch.len());
+        let (n, d, b, prior) = (l.n_agents, l.obs_dim, batch.len(), l.actor_prior);
         // K * N critics: agent i's are stack slices i and N + i.
         let (k_per, kn) = (l.critics_per_agent, l.critics_per_agent * l.n_agents);
         let (smooth, smooth_clip) = (self.cfg.target_noise as f32, self.cfg.target_noise_clip as f32);
@@ -427,7 +437,9 @@ impl Maddpg {
             let m = CHUNK_ROWS.min(b - k0);
             // 1. Target actions of all agents, once, then the joint next input x' = (o', a').
             let nobs = nobs_all.narrow(1, k0, m)?;
-            let mut next_act = to_vec(&t_actor.forward(&nobs, Act::Tanh)?.out)?;
+            let mut next_act = to_vec(&t_actor.forward(&nobs, Act::Identity)?.out)?;
+            prior.add_stacked(&batch.next_obs, d, b, k0, m, &mut next_act);
+            next_act.iter_mut().for_each(|a| *a = a.tanh());
             if smooth > 0.0 {
                 smooth_target_actions(&mut next_act, smooth, smooth_clip, rng);
             }
@@ -504,7 +516,7 @@ impl Maddpg {
     /// [`Maddpg::critic_grads`].
     pub(crate) fn actor_grads(&mut self, batch: &Batch) -> Result<Vec<f32>> {
         let l = &self.layout;
-        let (n, d, b, h) = (l.n_agents, l.obs_dim, batch.len(), l.hidden);
+        let (n, d, b, h, prior) = (l.n_agents, l.obs_dim, batch.len(), l.hidden, l.actor_prior);
         let c = l.critic_in();
         let dev = Device::Cpu;
         let actor = Net::from_flat(l, &self.online, 0, &dev)?;
@@ -532,8 +544,12 @@ impl Maddpg {
             let m = CHUNK_ROWS.min(b - k0);
             let obs = obs_all.narrow(1, k0, m)?;
             let afwd = actor.forward(&obs, Act::Identity)?;
+            // `pre` is the MLP's output (what the regulariser keeps small); the action adds the
+            // fixed prior before the tanh.
             let pre = to_vec(&afwd.out)?;
-            let mu: Vec<f32> = pre.iter().map(|p| p.tanh()).collect();
+            let mut mu = pre.clone();
+            prior.add_stacked(&batch.obs, d, b, k0, m, &mut mu);
+            mu.iter_mut().for_each(|p| *p = p.tanh());
             let mut delta = vec![0f32; n * m * ACT_DIM];
             for i in 0..n {
                 let src = &batch.act[(i * b + k0) * ACT_DIM..(i * b + k0 + m) * ACT_DIM];

@@ -2,6 +2,7 @@
 
 use super::*;
 use crate::noise::NoiseConfig;
+use crate::prior::ActorPrior;
 use rand::{Rng, SeedableRng};
 
 const N: usize = 2;
@@ -70,6 +71,18 @@ fn joint(obs: &[Vec<f64>], act: &[Vec<f64>]) -> Vec<f64> {
     obs.iter().flatten().chain(act.iter().flatten()).copied().collect()
 }
 
+/// Agent `i`'s action from the equations: `tanh(MLP_i(o) + prior_i(o))`, the `pd` prior being
+/// `8 r - 1 v` with `r` the own landmark (observation floats 4 + 2i, 5 + 2i) and `v` the
+/// velocity (floats 0, 1); the regulariser sees the MLP's output only.
+fn ref_act(l: &ParamLayout, p: &[f64], i: usize, obs: &[f64]) -> Vec<f64> {
+    let pre = mlp(l, p, 0, i, obs);
+    let prior = |c: usize| match l.actor_prior {
+        crate::prior::ActorPrior::None => 0.0,
+        crate::prior::ActorPrior::Pd => 8.0 * obs[4 + 2 * i + c] - obs[c],
+    };
+    pre.iter().enumerate().map(|(c, v)| (v + prior(c)).tanh()).collect()
+}
+
 fn ref_critic_loss(l: &ParamLayout, online: &[f64], target: &[f64], b: &Batch, gamma: f64, i: usize) -> f64 {
     ref_td_loss(l, online, target, b, gamma, i, i, &[i])
 }
@@ -92,8 +105,7 @@ fn ref_td_loss(
     let mut total = 0.0;
     for k in 0..b.len() {
         let nobs: Vec<Vec<f64>> = (0..n).map(|j| next_obs_of(b, j, k)).collect();
-        let nact: Vec<Vec<f64>> =
-            (0..n).map(|j| mlp(l, target, 0, j, &nobs[j]).iter().map(|v| v.tanh()).collect()).collect();
+        let nact: Vec<Vec<f64>> = (0..n).map(|j| ref_act(l, target, j, &nobs[j])).collect();
         let xn = joint(&nobs, &nact);
         let q_next = targets.iter().map(|&t| mlp(l, target, ix::CRITIC, t, &xn)[0]).fold(f64::INFINITY, f64::min);
         let y = b.rew[i * b.len() + k] as f64 + gamma * q_next;
@@ -113,7 +125,7 @@ fn ref_actor_loss(l: &ParamLayout, online: &[f64], b: &Batch, reg: f64, i: usize
         let mut act: Vec<Vec<f64>> = (0..n).map(|j| act_of(b, j, k)).collect();
         let pre = mlp(l, online, 0, i, &obs[i]);
         p2 += pre.iter().map(|v| v * v).sum::<f64>();
-        act[i] = pre.iter().map(|v| v.tanh()).collect();
+        act[i] = ref_act(l, online, i, &obs[i]);
         q += mlp(l, online, ix::CRITIC, i, &joint(&obs, &act))[0];
     }
     -q / b.len() as f64 + reg * p2 / (2 * b.len()) as f64
@@ -349,7 +361,16 @@ fn reptile_helpers() {
 
 #[test]
 fn snapshot_equals_candle_forward() {
-    let m = MaddpgConfig::default().init(3, 17, &mut ChaCha8Rng::seed_from_u64(17)).unwrap();
+    snapshot_matches_candle(MaddpgConfig::default());
+}
+
+#[test]
+fn snapshot_equals_candle_forward_with_the_pd_prior() {
+    snapshot_matches_candle(MaddpgConfig { actor_prior: ActorPrior::Pd, ..Default::default() });
+}
+
+fn snapshot_matches_candle(cfg: MaddpgConfig) {
+    let m = cfg.init(3, 17, &mut ChaCha8Rng::seed_from_u64(17)).unwrap();
     let mut snap = m.actor_snapshot();
     let mut rng = ChaCha8Rng::seed_from_u64(18);
     let mut max_diff = 0f32;
@@ -526,4 +547,59 @@ fn twin_config_and_parameters_must_agree() {
     let one = learner(29);
     let err = Maddpg::from_checkpoint(&twin_cfg(), one.to_checkpoint()).unwrap_err().to_string();
     assert!(err.contains("twin-critics"), "{err}");
+}
+
+// ---------- the PD output prior ----------
+
+/// obs_dim(2) of the env: the prior reads floats 4 + 2i, 5 + 2i, so D = 3 is too short.
+const D_ENV: usize = 12;
+
+fn prior_learner(seed: u64) -> Maddpg {
+    MaddpgConfig { actor_prior: ActorPrior::Pd, ..cfg() }.init(N, D_ENV, &mut ChaCha8Rng::seed_from_u64(seed)).unwrap()
+}
+
+#[test]
+fn pd_prior_losses_and_gradients_match_the_reference() {
+    let mut m = prior_learner(3);
+    let b = random_batch(N, D_ENV, 9, 4);
+    let (l, before_online, target) = (m.layout().clone(), f64s(m.params()), f64s(m.target_params()));
+    let gamma = m.config().gamma;
+    let critic_total = |p: &[f64]| (0..N).map(|i| ref_critic_loss(&l, p, &target, &b, gamma, i)).sum::<f64>();
+    assert_gradients_match(m.clone(), &b, &critic_total, 3);
+    let stats = m.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
+    for i in 0..N {
+        let want = ref_critic_loss(&l, &before_online, &target, &b, gamma, i);
+        assert_close(stats.critic_loss[i] as f64, want, 1e-5, 1e-4, "critic loss");
+    }
+    assert_actor_loss_matches(&m, &before_online, &stats, &b);
+}
+
+#[test]
+fn pd_prior_changes_the_action_and_a_prior_free_reference_sees_it() {
+    // The same weights with and without the prior act differently on an observation whose own
+    // landmark is away from the agent (so the prior cannot be silently dropped on some path).
+    let with = prior_learner(11);
+    let l = with.layout().clone();
+    assert_eq!(l.actor_prior, ActorPrior::Pd);
+    let mut obs = vec![0.0f32; N * D_ENV];
+    obs[4] = 0.3; // agent 0's landmark 0.3 m to its right
+    obs[D_ENV + 4 + 2 + 1] = -0.2; // agent 1's landmark 0.2 m below it
+    let mut a = vec![0.0; N * 2];
+    with.act_deterministic(&obs, &mut a).unwrap();
+    for i in 0..N {
+        let o = f64s(&obs[i * D_ENV..(i + 1) * D_ENV]);
+        let want = ref_act(&l, &f64s(with.params()), i, &o);
+        let bare = ref_act(&l.clone().with_prior(ActorPrior::None), &f64s(with.params()), i, &o);
+        for c in 0..2 {
+            assert_close(a[2 * i + c] as f64, want[c], 1e-6, 1e-5, "action with prior");
+        }
+        assert!((want[0] - bare[0]).abs() + (want[1] - bare[1]).abs() > 0.1, "{want:?} vs {bare:?}");
+    }
+}
+
+#[test]
+fn prior_config_and_parameters_must_agree() {
+    let m = prior_learner(1);
+    let err = Maddpg::from_checkpoint(&cfg(), m.to_checkpoint()).unwrap_err().to_string();
+    assert!(err.contains("maddpg.actor-prior") && err.contains("pd") && err.contains("none"), "{err}");
 }

@@ -15,6 +15,7 @@ pub mod learner;
 mod mlp;
 pub mod noise;
 pub mod params;
+pub mod prior;
 pub mod replay;
 pub mod snapshot;
 
@@ -25,5 +26,6 @@ pub use error::{Error, Result};
 pub use learner::{soft_update, Maddpg, UpdateStats};
 pub use noise::{add_gaussian_noise, NoiseConfig};
 pub use params::{ParamLayout, ParamSpec};
+pub use prior::ActorPrior;
 pub use replay::{Batch, ReplayBuffer, ACT_DIM};
 pub use snapshot::ActorSnapshot;

@@ -1,7 +1,8 @@
 //! The agents' networks as *stacked* candle tensors: agent `i`'s layer is slice `i` of a
 //! `[N, in, out]` weight, so one batched matmul runs all N agents' layers at once.
 //!
-//! Actor `mu_i`: `D -> H -> H -> 2`, ReLU, ReLU, tanh. Critic `Q_i`: `N*D + N*2 -> H -> H -> 1`,
+//! Actor `mu_i`: `D -> H -> H -> 2`, ReLU, ReLU, then (in the callers, after the optional
+//! [`crate::prior::ActorPrior`]) tanh. Critic `Q_i`: `N*D + N*2 -> H -> H -> 1`,
 //! ReLU, ReLU, linear. Forward and backward are written by hand (no autograd graph): the
 //! backward computes exactly the gradients the update needs and nothing else.
 

@@ -9,6 +9,7 @@
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::prior::ActorPrior;
 use crate::replay::ACT_DIM;
 
 /// One stacked parameter tensor.
@@ -66,6 +67,9 @@ pub struct ParamLayout {
     pub actor_len: usize,
     /// Floats of all tensors.
     pub total_len: usize,
+    /// The actors' fixed output term (no parameters of its own; it travels with the layout so
+    /// that every path that builds actors from these floats applies it). Default none.
+    pub actor_prior: ActorPrior,
 }
 
 impl ParamLayout {
@@ -105,7 +109,22 @@ impl ParamLayout {
                 actor_len = offset;
             }
         }
-        Self { n_agents, obs_dim, hidden, critics_per_agent, specs, actor_len, total_len: offset }
+        Self {
+            n_agents,
+            obs_dim,
+            hidden,
+            critics_per_agent,
+            specs,
+            actor_len,
+            total_len: offset,
+            actor_prior: ActorPrior::None,
+        }
+    }
+
+    /// The same layout with the actors' output term `prior`.
+    pub fn with_prior(mut self, prior: ActorPrior) -> Self {
+        self.actor_prior = prior;
+        self
     }
 
     /// Critic input width `N*D + N*2`.

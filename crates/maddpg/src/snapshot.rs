@@ -8,6 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::error::{Error, Result};
 use crate::noise::add_gaussian_noise;
 use crate::params::{ix, ParamLayout};
+use crate::prior::ActorPrior;
 use crate::replay::ACT_DIM;
 
 /// All agents' actors as plain weights (layout of `params.rs`, actor tensors only), plus the
@@ -20,6 +21,8 @@ pub struct ActorSnapshot {
     /// `[b1, w1, b2, w2, b3, w3]` stacked over agents, sorted-name order.
     weights: Vec<f32>,
     offsets: [usize; 6],
+    /// The fixed output term the actors were trained with (added before the tanh).
+    prior: ActorPrior,
     noise_std: f32,
     h1: Vec<f32>,
     h2: Vec<f32>,
@@ -48,6 +51,7 @@ impl ActorSnapshot {
             hidden: layout.hidden,
             weights: actor.to_vec(),
             offsets,
+            prior: layout.actor_prior,
             noise_std: 0.0,
             h1: vec![0.0; layout.hidden],
             h2: vec![0.0; layout.hidden],
@@ -55,11 +59,19 @@ impl ActorSnapshot {
     }
 
     pub(crate) fn set_weights(&mut self, layout: &ParamLayout, actor: &[f32]) -> Result<()> {
-        if (layout.n_agents, layout.obs_dim, layout.hidden) != (self.n_agents, self.obs_dim, self.hidden) {
+        if (layout.n_agents, layout.obs_dim, layout.hidden, layout.actor_prior)
+            != (self.n_agents, self.obs_dim, self.hidden, self.prior)
+        {
             return Err(Error::Mismatch {
-                what: "actor snapshot (n_agents, obs_dim, hidden)",
-                expected: format!("({}, {}, {})", self.n_agents, self.obs_dim, self.hidden),
-                got: format!("({}, {}, {})", layout.n_agents, layout.obs_dim, layout.hidden),
+                what: "actor snapshot (n_agents, obs_dim, hidden, actor prior)",
+                expected: format!("({}, {}, {}, {})", self.n_agents, self.obs_dim, self.hidden, self.prior.name()),
+                got: format!(
+                    "({}, {}, {}, {})",
+                    layout.n_agents,
+                    layout.obs_dim,
+                    layout.hidden,
+                    layout.actor_prior.name()
+                ),
             });
         }
         self.weights.copy_from_slice(actor);
@@ -73,6 +85,10 @@ impl ActorSnapshot {
     /// Observation floats per agent.
     pub fn obs_dim(&self) -> usize {
         self.obs_dim
+    }
+    /// The actors' fixed output term.
+    pub fn prior(&self) -> ActorPrior {
+        self.prior
     }
     /// Exploration noise used by [`Policy::act`].
     pub fn noise_std(&self) -> f32 {
@@ -106,6 +122,7 @@ impl ActorSnapshot {
             self.h2.iter_mut().for_each(|x| *x = x.max(0.0));
             let a = &mut actions[i * ACT_DIM..(i + 1) * ACT_DIM];
             dense(&self.h2, seg(ix::A_W3, h * ACT_DIM), seg(ix::A_B3, ACT_DIM), a);
+            self.prior.add(i, &obs[i * d..(i + 1) * d], a);
             a.iter_mut().for_each(|x| *x = x.tanh());
         }
     }

@@ -1,0 +1,142 @@
+//! `ActorPrior`: an optional fixed (not learned) term added to every actor's pre-activation
+//! output, `mu_i(o_i) = tanh(MLP_i(o_i) + prior_i(o_i))`.
+//!
+//! Why (issue 7, session 6): a plain MADDPG actor comes to rest 3-6 cm short of its landmark,
+//! because its critic does not resolve the +0.009 of return that the last few centimetres are
+//! worth (docs/REPRODUCTION.md, "What the gap to the scripted controller is made of"). With the
+//! `pd` prior the actor's output is a residual on a PD law towards the agent's own landmark,
+//! `KP * r_i - KD * v_i` (the scripted controller's gains): resting off the landmark then needs
+//! the MLP to cancel a non-zero term, and the place the actor rests without any push is the
+//! landmark itself. Residual policies on a hand-written controller: Silver et al. 2018
+//! ("Residual Policy Learning"), Johannink et al. 2019 ("Residual Reinforcement Learning for
+//! Robot Control"). The prior has no parameters, so the parameter layout, Adam, Reptile and
+//! the checkpoints' tensors are unchanged; the checkpoint header records it.
+
+use chrono_env::scenario::{own_landmark_obs, VELOCITY_OBS};
+use serde::{Deserialize, Serialize};
+
+use crate::replay::ACT_DIM;
+
+/// Gain of the `pd` prior on the distance to the own landmark, action per metre: the scripted
+/// controller's `kp` (chrono_env::scripted::ScriptedGains, tuned on training task 0).
+pub const PRIOR_KP: f32 = 8.0;
+/// Gain of the `pd` prior on the own velocity, action per m/s: the scripted controller's `kd`.
+pub const PRIOR_KD: f32 = 1.0;
+
+/// The fixed term of the actors' output (`maddpg.actor-prior`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ActorPrior {
+    /// No prior: `tanh(MLP(o))`, MADDPG's actor (the paper's). The default.
+    #[default]
+    None,
+    /// `tanh(MLP_i(o_i) + PRIOR_KP * r_i - PRIOR_KD * v_i)`, `r_i` agent `i`'s own landmark
+    /// relative to it and `v_i` its velocity, both read from its observation.
+    Pd,
+}
+
+impl ActorPrior {
+    /// The TOML / checkpoint-header spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            ActorPrior::None => "none",
+            ActorPrior::Pd => "pd",
+        }
+    }
+
+    /// Parse the spelling of [`ActorPrior::name`].
+    pub fn from_name(s: &str) -> Option<Self> {
+        match s {
+            "none" => Some(ActorPrior::None),
+            "pd" => Some(ActorPrior::Pd),
+            _ => None,
+        }
+    }
+
+    /// Add agent `i`'s prior, computed from its observation `obs` (one agent's `D` floats), to
+    /// its `ACT_DIM` pre-activation floats `pre`.
+    #[inline]
+    pub fn add(self, i: usize, obs: &[f32], pre: &mut [f32]) {
+        if let ActorPrior::Pd = self {
+            let g = own_landmark_obs(i);
+            for (c, p) in pre.iter_mut().enumerate().take(ACT_DIM) {
+                *p += PRIOR_KP * obs[g + c] - PRIOR_KD * obs[VELOCITY_OBS + c];
+            }
+        }
+    }
+
+    /// [`ActorPrior::add`] over a stacked `[N, m, ACT_DIM]` pre-activation block whose
+    /// observations are rows `k0..k0 + m` of the `[N, b, D]` agent-major `obs`.
+    pub(crate) fn add_stacked(self, obs: &[f32], d: usize, b: usize, k0: usize, m: usize, pre: &mut [f32]) {
+        if self == ActorPrior::None {
+            return;
+        }
+        let n = pre.len() / (m * ACT_DIM);
+        for i in 0..n {
+            for r in 0..m {
+                let row = (i * b + k0 + r) * d;
+                let out = (i * m + r) * ACT_DIM;
+                self.add(i, &obs[row..row + d], &mut pre[out..out + ACT_DIM]);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use chrono_env::scenario::observe;
+    use chrono_env::{WorldParams, WorldState};
+
+    #[test]
+    fn pd_reads_the_own_landmark_and_velocity_of_the_env_observation() {
+        // A 3-agent state with known positions: agent 1 at (0.5, -0.2) moving (0.3, 0.1), its
+        // landmark at (0.1, 0.4): the prior must be 8 * (-0.4, 0.6) - (0.3, 0.1).
+        let p = WorldParams::default();
+        let mut s = WorldState::zeros(3);
+        s.px[..3].copy_from_slice(&[0.0, 0.5, -0.6]);
+        s.py[..3].copy_from_slice(&[0.0, -0.2, 0.7]);
+        s.vx[1] = 0.3;
+        s.vy[1] = 0.1;
+        s.lx[..3].copy_from_slice(&[0.9, 0.1, -0.9]);
+        s.ly[..3].copy_from_slice(&[0.9, 0.4, -0.9]);
+        let d = chrono_env::obs_dim(3);
+        let mut obs = vec![0.0f32; 3 * d];
+        observe(&p, &s, &mut obs);
+        let mut pre = [0.25f32, -0.5];
+        ActorPrior::Pd.add(1, &obs[d..2 * d], &mut pre);
+        let want = [0.25 + 8.0 * -0.4 - 0.3, -0.5 + 8.0 * 0.6 - 0.1];
+        for (g, w) in pre.iter().zip(want) {
+            assert!((g - w).abs() < 1e-5, "{pre:?} vs {want:?}");
+        }
+        let mut none = [0.25f32, -0.5];
+        ActorPrior::None.add(1, &obs[d..2 * d], &mut none);
+        assert_eq!(none, [0.25, -0.5]);
+    }
+
+    #[test]
+    fn stacked_matches_per_agent() {
+        // N = 2 agents, b = 3 rows, D = obs_dim(2) = 12; rows 1..3 of each agent.
+        let (n, b, d) = (2, 3, chrono_env::obs_dim(2));
+        let obs: Vec<f32> = (0..n * b * d).map(|k| (k as f32 * 0.37).sin()).collect();
+        let (k0, m) = (1, 2);
+        let mut pre = vec![0.1f32; n * m * ACT_DIM];
+        ActorPrior::Pd.add_stacked(&obs, d, b, k0, m, &mut pre);
+        for i in 0..n {
+            for r in 0..m {
+                let mut one = [0.1f32; ACT_DIM];
+                let row = (i * b + k0 + r) * d;
+                ActorPrior::Pd.add(i, &obs[row..row + d], &mut one);
+                assert_eq!(&pre[(i * m + r) * ACT_DIM..(i * m + r + 1) * ACT_DIM], &one);
+            }
+        }
+    }
+
+    #[test]
+    fn names_round_trip() {
+        for p in [ActorPrior::None, ActorPrior::Pd] {
+            assert_eq!(ActorPrior::from_name(p.name()), Some(p));
+        }
+        assert_eq!(ActorPrior::from_name("PD"), None);
+    }
+}
