@@ -55,6 +55,8 @@ declare -A V=(
   [plus-gamma0.9]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,maddpg.gamma=0.9"
   [plus-gamma0.8]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,maddpg.gamma=0.8"
   [plus-noise0.2]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,finetune.noise-std=0.2"
+  [plus-warmup2500]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,finetune.actor-delay=2500"
+  [plus-actor1e-5-warmup2500]="finetune.actor-lr=1e-5,finetune.critic-lr=3e-3,schedule.reward=team,finetune.actor-delay=2500"
 )
 variants=("$@")
 # "paper" adds nothing: the experiment file's own fine-tuning, the paper's unless the file sets finetune-set.
