@@ -80,6 +80,7 @@ fn tiny_experiment_end_to_end_resume_and_shards() {
     }
     let svg = std::fs::read_to_string(a.join("fig6-task4.svg")).unwrap();
     assert!(svg.contains("META") && svg.contains("RANDOM"), "legend");
+    assert!(svg.contains("scripted controller (knows the order)"), "the scripted reference line");
 
     // The experiment runs from its own copies of the configs, so editing them later changes nothing.
     assert_eq!(std::fs::read(a.join("configs/meta.toml")).unwrap(), std::fs::read(d.join("meta.toml")).unwrap());

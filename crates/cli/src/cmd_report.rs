@@ -53,6 +53,9 @@ fn plot_both(series: &[Series], spec: &PlotSpec, dir: &Path, stem: &str, put: &m
 
 const METHODS: [(&str, &str); 3] = [("meta", "META"), ("dr", "DR"), ("random", "RANDOM")];
 
+/// Colour of the scripted controller's line in the fine-tuning figures (grey, the palette's 8th).
+const SCRIPTED_GREY: (u8, u8, u8) = chrono_report::plot::PALETTE[7];
+
 /// Write `tables.md`, `fig5-pretraining.{svg,png}` and `fig6-task<T>.{svg,png}` into `dir`.
 pub fn report(dir: &Path) -> Result<Vec<String>> {
     let exp_path = dir.join("experiment.toml");
@@ -111,7 +114,20 @@ pub fn report(dir: &Path) -> Result<Vec<String>> {
                     XAxis::EnvSteps,
                 ))
             })
-            .collect::<chrono_report::Result<Vec<_>>>()?;
+            .collect::<chrono_report::Result<Vec<Series>>>()?;
+        let mut series = series;
+        // The scripted controller on the same evaluation episodes, as a flat grey line: the honest
+        // reference a fine-tuning curve is read against (the tables give all references).
+        if let (Some(r), Some(first)) = (references.iter().find(|r| r.policy == "scripted"), series.first()) {
+            let (x0, x1) = (first.x[0], first.x[first.x.len() - 1]);
+            series.push(Series {
+                label: "scripted controller (knows the order)".into(),
+                x: vec![x0, x1],
+                mean: vec![r.mean, r.mean],
+                ci95: None,
+                color: Some(SCRIPTED_GREY),
+            });
+        }
         let spec = PlotSpec::fine_tuning(format!("{}: fine-tuning on task {t}", cfg.name));
         plot_both(&series, &spec, dir, &format!("fig6-task{t}"), &mut put)?;
         tasks.push(TaskRuns { task: t, methods, references });
