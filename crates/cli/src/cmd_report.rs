@@ -105,7 +105,7 @@ pub fn report(dir: &Path) -> Result<Vec<String>> {
         if methods.is_empty() {
             continue;
         }
-        let series = methods
+        let mut series = methods
             .iter()
             .map(|m| {
                 Ok(Series::from_band(
@@ -115,7 +115,6 @@ pub fn report(dir: &Path) -> Result<Vec<String>> {
                 ))
             })
             .collect::<chrono_report::Result<Vec<Series>>>()?;
-        let mut series = series;
         // The scripted controller on the same evaluation episodes, as a flat grey line: the honest
         // reference a fine-tuning curve is read against (the tables give all references).
         if let (Some(r), Some(first)) = (references.iter().find(|r| r.policy == "scripted"), series.first()) {

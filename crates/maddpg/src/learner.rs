@@ -128,6 +128,13 @@ impl Maddpg {
                 got: layout.actor_prior.name().to_string(),
             });
         }
+        if !layout.actor_prior.fits(layout.n_agents, layout.obs_dim) {
+            return Err(Error::Mismatch {
+                what: "observation floats per agent for maddpg.actor-prior (it reads the env's own-landmark floats)",
+                expected: format!(">= {}", chrono_env::obs_dim(layout.n_agents)),
+                got: layout.obs_dim.to_string(),
+            });
+        }
         let len = layout.total_len;
         for (what, v) in [("online parameters", &online), ("target parameters", &target)] {
             if v.len() != len {

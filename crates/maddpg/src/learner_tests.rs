@@ -602,4 +602,8 @@ fn prior_config_and_parameters_must_agree() {
     let m = prior_learner(1);
     let err = Maddpg::from_checkpoint(&cfg(), m.to_checkpoint()).unwrap_err().to_string();
     assert!(err.contains("maddpg.actor-prior") && err.contains("pd") && err.contains("none"), "{err}");
+    // An observation shorter than the env's cannot hold the own-landmark floats: an error, not a panic.
+    let short = MaddpgConfig { actor_prior: ActorPrior::Pd, ..cfg() }.init(N, D, &mut ChaCha8Rng::seed_from_u64(1));
+    let err = short.unwrap_err().to_string();
+    assert!(err.contains("maddpg.actor-prior") && err.contains(">= 12"), "{err}");
 }

@@ -53,6 +53,12 @@ impl ActorPrior {
         }
     }
 
+    /// Whether an `n_agents`-agent learner with `obs_dim` floats per observation can use this
+    /// prior: `pd` reads the env's layout ([`chrono_env::obs_dim`] floats at least).
+    pub fn fits(self, n_agents: usize, obs_dim: usize) -> bool {
+        self == ActorPrior::None || obs_dim >= chrono_env::obs_dim(n_agents)
+    }
+
     /// Add agent `i`'s prior, computed from its observation `obs` (one agent's `D` floats), to
     /// its `ACT_DIM` pre-activation floats `pre`.
     #[inline]
