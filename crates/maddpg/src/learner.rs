@@ -123,7 +123,7 @@ impl Maddpg {
         }
         if layout.actor_prior != cfg.actor_prior {
             return Err(Error::Mismatch {
-                what: "actor output prior (maddpg.actor-prior vs parameters)",
+                what: "actor output prior (maddpg.actor-prior: expected = the config's, got = the parameters'; a checkpoint continues with the prior it was trained with)",
                 expected: cfg.actor_prior.name().to_string(),
                 got: layout.actor_prior.name().to_string(),
             });
