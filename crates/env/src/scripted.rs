@@ -11,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::context::OrderContext;
 use crate::error::EnvError;
 use crate::policy::Policy;
-use crate::scenario::{obs_dim, ScenarioParams};
+use crate::scenario::{obs_dim, own_landmark_obs, ScenarioParams, VELOCITY_OBS};
 use crate::task::Task;
 
 type V2 = Vector2<f64>;
@@ -31,9 +31,15 @@ pub struct ScriptedGains {
     pub safe_distance: f64,
 }
 
+/// Default [`ScriptedGains::kp`], action per metre (also the gain of chrono_maddpg's PD actor
+/// prior, which is this controller's PD law without repulsion or hold-back).
+pub const DEFAULT_KP: f64 = 8.0;
+/// Default [`ScriptedGains::kd`], action per m/s.
+pub const DEFAULT_KD: f64 = 1.0;
+
 impl Default for ScriptedGains {
     fn default() -> Self {
-        ScriptedGains { kp: 8.0, kd: 1.0, repulsion: 4.0, safe_distance: 0.36 }
+        ScriptedGains { kp: DEFAULT_KP, kd: DEFAULT_KD, repulsion: 4.0, safe_distance: 0.36 }
     }
 }
 
@@ -92,8 +98,8 @@ impl Policy for ScriptedPolicy {
         for i in 0..n {
             let o = &obs[i * d..(i + 1) * d];
             let at = |c: usize| V2::new(o[c] as f64, o[c + 1] as f64);
-            let vel = at(0);
-            let landmark = |k: usize| at(4 + 2 * k);
+            let vel = at(VELOCITY_OBS);
+            let landmark = |k: usize| at(own_landmark_obs(k));
             let other = |j: usize| at(4 + 2 * n + 2 * (j - usize::from(j > i)));
             let to_goal = landmark(i);
             let dist = to_goal.norm();

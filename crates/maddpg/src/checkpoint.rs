@@ -7,7 +7,8 @@
 //! (i64, shape `[1]`). Weights are `[N, in, out]`, biases `[N, out]`; with twin critics the critic
 //! tensors stack `2N` critics (`[2N, in, out]`). The header metadata has one key, `format` =
 //! `chrono-maddpg/1 n_agents=N obs_dim=D hidden=H`, followed by ` critics=2` for twin critics
-//! only and ` prior=pd` for actors with the PD output prior only (so one-critic, prior-free files are byte for byte what they were; one key so that the header
+//! only and ` prior=pd` for actors with the PD output prior only (so one-critic, prior-free
+//! files are byte for byte what they were; one key so that the header
 //! bytes are deterministic; [`read_dims`] parses it); loading checks names and
 //! shapes against what the caller expects and fails with a typed error naming the file and
 //! the tensor.

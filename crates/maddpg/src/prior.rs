@@ -7,21 +7,24 @@
 //! `pd` prior the actor's output is a residual on a PD law towards the agent's own landmark,
 //! `KP * r_i - KD * v_i` (the scripted controller's gains): resting off the landmark then needs
 //! the MLP to cancel a non-zero term, and the place the actor rests without any push is the
-//! landmark itself. Residual policies on a hand-written controller: Silver et al. 2018
+//! landmark itself. Measured (10 seeds, beta 1): the learned MLP does cancel it, and the agents
+//! still rest 3-5 cm short; what the prior buys is a better policy at the paper's budget, not
+//! precision (docs/REPRODUCTION.md, "A PD output prior (session 6)"). Residual policies on a hand-written controller: Silver et al. 2018
 //! ("Residual Policy Learning"), Johannink et al. 2019 ("Residual Reinforcement Learning for
 //! Robot Control"). The prior has no parameters, so the parameter layout, Adam, Reptile and
 //! the checkpoints' tensors are unchanged; the checkpoint header records it.
 
 use chrono_env::scenario::{own_landmark_obs, VELOCITY_OBS};
+use chrono_env::scripted::{DEFAULT_KD, DEFAULT_KP};
 use serde::{Deserialize, Serialize};
 
 use crate::replay::ACT_DIM;
 
 /// Gain of the `pd` prior on the distance to the own landmark, action per metre: the scripted
-/// controller's `kp` (chrono_env::scripted::ScriptedGains, tuned on training task 0).
-pub const PRIOR_KP: f32 = 8.0;
+/// controller's `kp` (tuned on training task 0, chrono_env::scripted::ScriptedGains).
+pub const PRIOR_KP: f32 = DEFAULT_KP as f32;
 /// Gain of the `pd` prior on the own velocity, action per m/s: the scripted controller's `kd`.
-pub const PRIOR_KD: f32 = 1.0;
+pub const PRIOR_KD: f32 = DEFAULT_KD as f32;
 
 /// The fixed term of the actors' output (`maddpg.actor-prior`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
