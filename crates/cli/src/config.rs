@@ -271,6 +271,12 @@ fn resolve(name: &str, cfg: Config) -> Result<Resolved> {
     let task_idx = cfg.tasks.task.unwrap_or(*split.test.first().unwrap_or(&0));
     let task = Task::from_index(n, task_idx).map_err(|er| bad(&er, "tasks"))?;
     cfg.maddpg.validate().map_err(|er| bad(&er, ""))?;
+    if cfg.maddpg.actor_prior == chrono_maddpg::ActorPrior::Scripted && sp.context == OrderContext::None {
+        return Err(Usage(format!(
+            "{name}: maddpg.actor-prior = \"scripted\": holds agents back at the order context's wait distance, so it needs env.context = \"inferred\" or \"oracle\" (env.context is \"none\")"
+        ))
+        .into());
+    }
     cfg.schedule.validate().map_err(|er| bad(&er, ""))?;
     cfg.train.validate().map_err(|er| bad(&er, ""))?;
     cfg.eval.validate().map_err(|er| bad(&er, ""))?;
@@ -322,11 +328,26 @@ mod tests {
         // A bad enum value names the --set that gave it (serde's message names no key).
         let sets = ["env.beta=2".to_string(), "maddpg.actor-prior=PD".into(), "env.agents=4".into()];
         let e = parse("x.toml", "", &sets).unwrap_err().to_string();
-        assert_eq!(e, "x.toml with --set maddpg.actor-prior=PD: unknown variant `PD`, expected `none` or `pd`");
+        assert_eq!(
+            e,
+            "x.toml with --set maddpg.actor-prior=PD: unknown variant `PD`, expected one of `none`, `pd`, `scripted`"
+        );
         let r = parse("x.toml", "", &["maddpg.actor-prior=pd".into()]).unwrap();
         assert_eq!(r.cfg.maddpg.actor_prior, chrono_maddpg::ActorPrior::Pd);
         let e = err("[maddpg]\nactor-prior = \"PD\"\n");
         assert!(e.starts_with("x.toml:2: unknown variant `PD`"), "{e}");
+        // The scripted prior holds back at the context's wait distance: no context, an error.
+        let e = parse("x.toml", "", &["maddpg.actor-prior=scripted".into()]).unwrap_err().to_string();
+        assert!(e.starts_with("x.toml: maddpg.actor-prior = \"scripted\"") && e.contains("env.context"), "{e}");
+        let sets = [
+            "maddpg.actor-prior=scripted".into(),
+            "env.context=inferred".into(),
+            "maddpg.actor-output-init=zero".into(),
+        ];
+        let r = parse("x.toml", "", &sets).unwrap();
+        assert_eq!(r.cfg.maddpg.actor_output_init, chrono_maddpg::ActorOutputInit::Zero);
+        let e = parse("x.toml", "", &["maddpg.actor-output-init=zeros".into()]).unwrap_err().to_string();
+        assert!(e.contains("--set maddpg.actor-output-init=zeros: unknown variant `zeros`"), "{e}");
     }
 
     #[test]

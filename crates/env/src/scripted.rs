@@ -97,38 +97,63 @@ impl Policy for ScriptedPolicy {
         let g = self.gains;
         for i in 0..n {
             let o = &obs[i * d..(i + 1) * d];
-            let at = |c: usize| V2::new(o[c] as f64, o[c + 1] as f64);
-            let vel = at(VELOCITY_OBS);
-            let landmark = |k: usize| at(own_landmark_obs(k));
-            let other = |j: usize| at(4 + 2 * n + 2 * (j - usize::from(j > i)));
-            let to_goal = landmark(i);
-            let dist = to_goal.norm();
             // Hold back at the precedent's own distance to its landmark.
             let hold = if !self.hold_back {
                 0.0
             } else if self.from_context {
                 // `order_free` checked the scenario has a context; a shorter observation here is a
                 // caller feeding another env's observations, a bug, so index and let it panic.
-                o[obs_dim(n)] as f64
+                context_wait_distance(o, n)
             } else {
                 match self.task.precedent(i) {
-                    Some(q) => (landmark(q) - other(q)).norm(),
+                    Some(q) => (landmark_obs(o, q) - other_obs(o, n, i, q)).norm(),
                     None => 0.0,
                 }
             };
-            let travel = if dist > hold && dist > 0.0 { to_goal * ((dist - hold) / dist) } else { V2::zeros() };
-            let mut a = travel * g.kp - vel * g.kd;
-            for j in (0..n).filter(|&j| j != i) {
-                let away = -other(j);
-                let r = away.norm();
-                if r < g.safe_distance && r > 0.0 {
-                    a += away * (g.repulsion * (g.safe_distance - r) / (g.safe_distance * r));
-                }
-            }
+            let a = unclipped_action(o, n, i, hold, &g);
             actions[2 * i] = a.x.clamp(-1.0, 1.0) as f32;
             actions[2 * i + 1] = a.y.clamp(-1.0, 1.0) as f32;
         }
     }
+}
+
+/// Agent `i`'s landmark `k` relative to it, read from its observation `o` (own landmark: `k = i`).
+fn landmark_obs(o: &[f32], k: usize) -> V2 {
+    let c = own_landmark_obs(k);
+    V2::new(o[c] as f64, o[c + 1] as f64)
+}
+
+/// Agent `j`'s position relative to agent `i` (`j != i`), read from `i`'s observation `o`.
+fn other_obs(o: &[f32], n: usize, i: usize, j: usize) -> V2 {
+    let c = 4 + 2 * n + 2 * (j - usize::from(j > i));
+    V2::new(o[c] as f64, o[c + 1] as f64)
+}
+
+/// The wait distance of an observation's order context ([`crate::context`]): the first float
+/// after the paper's observation. Panics if `o` has no float there.
+pub fn context_wait_distance(o: &[f32], n: usize) -> f64 {
+    o[obs_dim(n)] as f64
+}
+
+/// Agent `i`'s scripted action before it is clipped to the action box, from its own observation
+/// `o` (the paper's layout first) in an `n`-agent team: the PD law towards its landmark, stopping
+/// `hold` metres short of it, plus the repulsion from agents closer than `safe_distance`.
+/// [`ScriptedPolicy`] clips it to `[-1, 1]`; chrono_maddpg's `scripted` actor prior adds it
+/// before the actor's tanh, so both use this one law.
+pub fn unclipped_action(o: &[f32], n: usize, i: usize, hold: f64, g: &ScriptedGains) -> V2 {
+    let vel = V2::new(o[VELOCITY_OBS] as f64, o[VELOCITY_OBS + 1] as f64);
+    let to_goal = landmark_obs(o, i);
+    let dist = to_goal.norm();
+    let travel = if dist > hold && dist > 0.0 { to_goal * ((dist - hold) / dist) } else { V2::zeros() };
+    let mut a = travel * g.kp - vel * g.kd;
+    for j in (0..n).filter(|&j| j != i) {
+        let away = -other_obs(o, n, i, j);
+        let r = away.norm();
+        if r < g.safe_distance && r > 0.0 {
+            a += away * (g.repulsion * (g.safe_distance - r) / (g.safe_distance * r));
+        }
+    }
+    a
 }
 
 #[cfg(test)]

@@ -73,6 +73,23 @@ pub struct MaddpgConfig {
     /// default) or `"pd"` (a residual on a PD law towards the agent's own landmark, with the
     /// scripted controller's gains; issue 7, session 6; see [`ActorPrior`]).
     pub actor_prior: ActorPrior,
+    /// How the actors' output layer starts: `"uniform"` (PyTorch's `nn.Linear` default, like
+    /// every other layer; the default) or `"zero"` (weights and biases 0, so every actor starts
+    /// as exactly `tanh(prior)`: with `actor-prior = "scripted"` the scripted controller).
+    /// Only the initial weights change; the draws are the same, so every other tensor is the
+    /// `uniform` init float for float (issue 7, session 7).
+    pub actor_output_init: ActorOutputInit,
+}
+
+/// The actors' output-layer initialisation (`maddpg.actor-output-init`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ActorOutputInit {
+    /// `U(-1/sqrt(H), 1/sqrt(H))`, as every other layer (MADDPG's; the default).
+    #[default]
+    Uniform,
+    /// All zero: the actor's output is its prior's alone until the first update.
+    Zero,
 }
 
 impl Default for MaddpgConfig {
@@ -96,6 +113,7 @@ impl Default for MaddpgConfig {
             target_noise_clip: 0.5,
             policy_delay: 1,
             actor_prior: ActorPrior::None,
+            actor_output_init: ActorOutputInit::Uniform,
         }
     }
 }

@@ -5,7 +5,7 @@ use candle_core::{CpuStorage, Device, Storage, Tensor};
 use rand_chacha::ChaCha8Rng;
 
 use crate::adam::{AdamHyper, AdamState};
-use crate::config::MaddpgConfig;
+use crate::config::{ActorOutputInit, MaddpgConfig};
 use crate::error::{Error, Result};
 use crate::kernels::{bias_act, out_bwd_mask, rank_k_bias_relu, relu_bwd, Act};
 use crate::mlp::Net;
@@ -88,7 +88,15 @@ impl Maddpg {
     pub(crate) fn new(cfg: MaddpgConfig, n_agents: usize, obs_dim: usize, rng: &mut ChaCha8Rng) -> Result<Self> {
         let layout = ParamLayout::with_critics(n_agents, obs_dim, cfg.hidden, cfg.critics_per_agent())
             .with_prior(cfg.actor_prior);
-        let online = layout.init(rng);
+        let mut online = layout.init(rng);
+        if cfg.actor_output_init == ActorOutputInit::Zero {
+            // The same draws as `uniform` (every other tensor is float for float the default
+            // init), then the output layer set to zero.
+            for k in [ix::A_B3, ix::A_W3] {
+                let s = &layout.specs[k];
+                online[s.offset..s.offset + s.len].fill(0.0);
+            }
+        }
         Self::from_parts(cfg, layout, online.clone(), online, None, 0)
     }
 
@@ -130,8 +138,8 @@ impl Maddpg {
         }
         if !layout.actor_prior.fits(layout.n_agents, layout.obs_dim) {
             return Err(Error::Mismatch {
-                what: "observation floats per agent for maddpg.actor-prior (it reads the env's own-landmark floats)",
-                expected: format!(">= {}", chrono_env::obs_dim(layout.n_agents)),
+                what: "observation floats per agent for maddpg.actor-prior (pd reads the env's own-landmark floats, scripted also the context's wait distance)",
+                expected: format!(">= {}", layout.actor_prior.min_obs_dim(layout.n_agents)),
                 got: layout.obs_dim.to_string(),
             });
         }

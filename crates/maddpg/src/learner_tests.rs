@@ -74,11 +74,30 @@ fn joint(obs: &[Vec<f64>], act: &[Vec<f64>]) -> Vec<f64> {
 /// Agent `i`'s action from the equations: `tanh(MLP_i(o) + prior_i(o))`, the `pd` prior being
 /// `8 r - 1 v` with `r` the own landmark (observation floats 4 + 2i, 5 + 2i) and `v` the
 /// velocity (floats 0, 1); the regulariser sees the MLP's output only.
+/// The `scripted` prior is `8 (r - w r / |r|) - v` (`w` the context's wait distance, float
+/// `obs_dim(N)`, and nothing while `|r| <= w`) plus `4 (0.36 - |q|) / 0.36` along `-q / |q|` for
+/// each other agent at `q` (floats `4 + 2N ..`) closer than 0.36 m.
 fn ref_act(l: &ParamLayout, p: &[f64], i: usize, obs: &[f64]) -> Vec<f64> {
     let pre = mlp(l, p, 0, i, obs);
+    let n = l.n_agents;
+    let scripted = |c: usize| {
+        let r = [obs[4 + 2 * i], obs[5 + 2 * i]];
+        let (dist, wait) = (r[0].hypot(r[1]), obs[chrono_env::obs_dim(n)]);
+        let travel = if dist > wait { r[c] * (dist - wait) / dist } else { 0.0 };
+        let mut a = 8.0 * travel - obs[c];
+        for j in 0..n - 1 {
+            let q = [obs[4 + 2 * n + 2 * j], obs[5 + 2 * n + 2 * j]];
+            let d = q[0].hypot(q[1]);
+            if d < 0.36 && d > 0.0 {
+                a -= q[c] / d * 4.0 * (0.36 - d) / 0.36;
+            }
+        }
+        a
+    };
     let prior = |c: usize| match l.actor_prior {
         crate::prior::ActorPrior::None => 0.0,
         crate::prior::ActorPrior::Pd => 8.0 * obs[4 + 2 * i + c] - obs[c],
+        crate::prior::ActorPrior::Scripted => scripted(c),
     };
     pre.iter().enumerate().map(|(c, v)| (v + prior(c)).tanh()).collect()
 }
@@ -361,21 +380,31 @@ fn reptile_helpers() {
 
 #[test]
 fn snapshot_equals_candle_forward() {
-    snapshot_matches_candle(MaddpgConfig::default());
+    snapshot_matches_candle(MaddpgConfig::default(), 17);
 }
 
 #[test]
 fn snapshot_equals_candle_forward_with_the_pd_prior() {
-    snapshot_matches_candle(MaddpgConfig { actor_prior: ActorPrior::Pd, ..Default::default() });
+    snapshot_matches_candle(MaddpgConfig { actor_prior: ActorPrior::Pd, ..Default::default() }, 17);
 }
 
-fn snapshot_matches_candle(cfg: MaddpgConfig) {
-    let m = cfg.init(3, 17, &mut ChaCha8Rng::seed_from_u64(17)).unwrap();
+#[test]
+fn snapshot_equals_candle_forward_with_the_scripted_prior_and_a_zero_output_layer() {
+    for init in [ActorOutputInit::Uniform, ActorOutputInit::Zero] {
+        // obs_dim(3) = 17 and the context's two floats.
+        let cfg = MaddpgConfig { actor_prior: ActorPrior::Scripted, actor_output_init: init, ..Default::default() };
+        snapshot_matches_candle(cfg, 19);
+    }
+}
+
+/// 3 agents with `d` observation floats each.
+fn snapshot_matches_candle(cfg: MaddpgConfig, d: usize) {
+    let m = cfg.init(3, d, &mut ChaCha8Rng::seed_from_u64(17)).unwrap();
     let mut snap = m.actor_snapshot();
     let mut rng = ChaCha8Rng::seed_from_u64(18);
     let mut max_diff = 0f32;
     for _ in 0..50 {
-        let obs: Vec<f32> = (0..3 * 17).map(|_| rng.random_range(-3.0..3.0)).collect();
+        let obs: Vec<f32> = (0..3 * d).map(|_| rng.random_range(-3.0..3.0)).collect();
         let (mut a, mut b) = (vec![0.0; 6], vec![0.0; 6]);
         m.act_deterministic(&obs, &mut a).unwrap();
         snap.act_deterministic(&obs, &mut b).unwrap();
@@ -606,4 +635,85 @@ fn prior_config_and_parameters_must_agree() {
     let short = MaddpgConfig { actor_prior: ActorPrior::Pd, ..cfg() }.init(N, D, &mut ChaCha8Rng::seed_from_u64(1));
     let err = short.unwrap_err().to_string();
     assert!(err.contains("maddpg.actor-prior") && err.contains(">= 12"), "{err}");
+}
+
+// ---------- the scripted prior and the zero output layer ----------
+
+/// obs_dim(2) + the context's two features: the scripted prior reads the wait distance too.
+const D_CTX: usize = 14;
+
+fn scripted_learner(seed: u64, init: ActorOutputInit) -> Maddpg {
+    let cfg = MaddpgConfig { actor_prior: ActorPrior::Scripted, actor_output_init: init, ..cfg() };
+    cfg.init(N, D_CTX, &mut ChaCha8Rng::seed_from_u64(seed)).unwrap()
+}
+
+#[test]
+fn scripted_prior_losses_and_gradients_match_the_reference() {
+    for init in [ActorOutputInit::Uniform, ActorOutputInit::Zero] {
+        let mut m = scripted_learner(5, init);
+        // Observations in [-1, 1]: agents within 0.36 m of each other (repulsion on) and not,
+        // landmarks nearer and farther than the wait distance (float 12).
+        let b = random_batch(N, D_CTX, 9, 6);
+        let (l, before_online, target) = (m.layout().clone(), f64s(m.params()), f64s(m.target_params()));
+        let gamma = m.config().gamma;
+        let critic_total = |p: &[f64]| (0..N).map(|i| ref_critic_loss(&l, p, &target, &b, gamma, i)).sum::<f64>();
+        assert_gradients_match(m.clone(), &b, &critic_total, 3);
+        let stats = m.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
+        for i in 0..N {
+            let want = ref_critic_loss(&l, &before_online, &target, &b, gamma, i);
+            assert_close(stats.critic_loss[i] as f64, want, 1e-5, 1e-4, "critic loss");
+        }
+        assert_actor_loss_matches(&m, &before_online, &stats, &b);
+    }
+}
+
+#[test]
+fn a_zero_output_layer_starts_on_the_prior_with_the_uniform_draws_elsewhere() {
+    let (u, z) = (scripted_learner(7, ActorOutputInit::Uniform), scripted_learner(7, ActorOutputInit::Zero));
+    let l = z.layout().clone();
+    for (k, s) in l.specs.iter().enumerate() {
+        let (a, b) = (&u.params()[s.offset..s.offset + s.len], &z.params()[s.offset..s.offset + s.len]);
+        if k == ix::A_B3 || k == ix::A_W3 {
+            assert!(b.iter().all(|&x| x == 0.0), "{}", s.name);
+            assert!(a.iter().any(|&x| x != 0.0), "{}", s.name);
+        } else {
+            assert_eq!(a, b, "{}", s.name);
+        }
+    }
+    assert_eq!(z.params(), z.target_params());
+    // Agent 0 0.5 m left of its landmark, waiting 0.2 m short; agent 1 0.1 m from agent 0
+    // (repulsion) and on its landmark; one agent moving.
+    let mut obs = vec![0.0f32; N * D_CTX];
+    obs[0] = 0.1; // agent 0's vx
+    obs[4] = 0.5;
+    obs[8] = 0.1; // agent 1 relative to agent 0
+    obs[12] = 0.2; // agent 0's wait distance
+    obs[D_CTX + 6] = 0.0; // agent 1's landmark: where it stands
+    obs[D_CTX + 8] = -0.1; // agent 0 relative to agent 1
+    let mut a = vec![0.0; N * 2];
+    z.act_deterministic(&obs, &mut a).unwrap();
+    let mut snap = z.actor_snapshot();
+    let mut s = vec![0.0; N * 2];
+    snap.act_deterministic(&obs, &mut s).unwrap();
+    // By hand: agent 0: 8 * (0.5 - 0.2) - 0.1 - 4 * 0.26 / 0.36 = -0.58889 in x, 0 in y;
+    // agent 1: +4 * 0.26 / 0.36 = 2.88889 in x, 0 in y.
+    let want = [(-0.58889f64).tanh(), 0.0, 2.88889f64.tanh(), 0.0];
+    for k in 0..4 {
+        assert_close(a[k] as f64, want[k], 1e-4, 0.0, "zero-init action = tanh(scripted)");
+        assert_eq!(a[k], s[k]);
+    }
+    for i in 0..N {
+        let o = f64s(&obs[i * D_CTX..(i + 1) * D_CTX]);
+        let r = ref_act(&l, &f64s(z.params()), i, &o);
+        assert_close(a[2 * i] as f64, r[0], 1e-6, 1e-5, "reference");
+    }
+}
+
+#[test]
+fn the_scripted_prior_needs_the_context_float() {
+    let err = MaddpgConfig { actor_prior: ActorPrior::Scripted, ..cfg() }
+        .init(N, D_ENV, &mut ChaCha8Rng::seed_from_u64(1))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("maddpg.actor-prior") && err.contains(">= 13"), "{err}");
 }

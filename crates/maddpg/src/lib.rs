@@ -21,7 +21,7 @@ pub mod snapshot;
 
 pub use adam::AdamState;
 pub use checkpoint::{read_dims, Checkpoint};
-pub use config::MaddpgConfig;
+pub use config::{ActorOutputInit, MaddpgConfig};
 pub use error::{Error, Result};
 pub use learner::{soft_update, Maddpg, UpdateStats};
 pub use noise::{add_gaussian_noise, NoiseConfig};

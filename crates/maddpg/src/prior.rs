@@ -15,7 +15,7 @@
 //! the checkpoints' tensors are unchanged; the checkpoint header records it.
 
 use chrono_env::scenario::{own_landmark_obs, VELOCITY_OBS};
-use chrono_env::scripted::{DEFAULT_KD, DEFAULT_KP};
+use chrono_env::scripted::{context_wait_distance, unclipped_action, ScriptedGains, DEFAULT_KD, DEFAULT_KP};
 use serde::{Deserialize, Serialize};
 
 use crate::replay::ACT_DIM;
@@ -36,6 +36,14 @@ pub enum ActorPrior {
     /// `tanh(MLP_i(o_i) + PRIOR_KP * r_i - PRIOR_KD * v_i)`, `r_i` agent `i`'s own landmark
     /// relative to it and `v_i` its velocity, both read from its observation.
     Pd,
+    /// `tanh(MLP_i(o_i) + s_i(o_i))`, `s_i` the order-free scripted controller's action before
+    /// clipping (chrono_env::scripted::unclipped_action with the default gains): the PD law,
+    /// the repulsion from close neighbours, and holding back at the wait distance of the
+    /// observation's order context. It needs that context (`env.context = "inferred"` or
+    /// `"oracle"`), and holds back whatever beta is. With a zero output layer
+    /// (`maddpg.actor-output-init = "zero"`) the actor starts as that controller, up to tanh
+    /// instead of clipping (issue 7, session 7).
+    Scripted,
 }
 
 impl ActorPrior {
@@ -44,6 +52,7 @@ impl ActorPrior {
         match self {
             ActorPrior::None => "none",
             ActorPrior::Pd => "pd",
+            ActorPrior::Scripted => "scripted",
         }
     }
 
@@ -52,24 +61,49 @@ impl ActorPrior {
         match s {
             "none" => Some(ActorPrior::None),
             "pd" => Some(ActorPrior::Pd),
+            "scripted" => Some(ActorPrior::Scripted),
             _ => None,
         }
     }
 
     /// Whether an `n_agents`-agent learner with `obs_dim` floats per observation can use this
-    /// prior: `pd` reads the env's layout ([`chrono_env::obs_dim`] floats at least).
+    /// prior: `pd` reads the env's layout ([`chrono_env::obs_dim`] floats at least), `scripted`
+    /// also the context's wait distance after it (one float more; that it is a context and not
+    /// another feature is checked where the env's config is known).
     pub fn fits(self, n_agents: usize, obs_dim: usize) -> bool {
-        self == ActorPrior::None || obs_dim >= chrono_env::obs_dim(n_agents)
+        match self {
+            ActorPrior::None => true,
+            ActorPrior::Pd => obs_dim >= chrono_env::obs_dim(n_agents),
+            ActorPrior::Scripted => obs_dim > chrono_env::obs_dim(n_agents),
+        }
     }
 
-    /// Add agent `i`'s prior, computed from its observation `obs` (one agent's `D` floats), to
-    /// its `ACT_DIM` pre-activation floats `pre`.
+    /// The smallest observation [`ActorPrior::fits`] accepts, for error messages.
+    pub fn min_obs_dim(self, n_agents: usize) -> usize {
+        match self {
+            ActorPrior::None => 1,
+            ActorPrior::Pd => chrono_env::obs_dim(n_agents),
+            ActorPrior::Scripted => chrono_env::obs_dim(n_agents) + 1,
+        }
+    }
+
+    /// Add agent `i`'s prior, computed from its observation `obs` (one agent's `D` floats) in an
+    /// `n`-agent team, to its `ACT_DIM` pre-activation floats `pre`.
     #[inline]
-    pub fn add(self, i: usize, obs: &[f32], pre: &mut [f32]) {
-        if let ActorPrior::Pd = self {
-            let g = own_landmark_obs(i);
-            for (c, p) in pre.iter_mut().enumerate().take(ACT_DIM) {
-                *p += PRIOR_KP * obs[g + c] - PRIOR_KD * obs[VELOCITY_OBS + c];
+    pub fn add(self, n: usize, i: usize, obs: &[f32], pre: &mut [f32]) {
+        match self {
+            ActorPrior::None => {}
+            ActorPrior::Pd => {
+                let g = own_landmark_obs(i);
+                for (c, p) in pre.iter_mut().enumerate().take(ACT_DIM) {
+                    *p += PRIOR_KP * obs[g + c] - PRIOR_KD * obs[VELOCITY_OBS + c];
+                }
+            }
+            ActorPrior::Scripted => {
+                let hold = context_wait_distance(obs, n);
+                let a = unclipped_action(obs, n, i, hold, &ScriptedGains::default());
+                pre[0] += a.x as f32;
+                pre[1] += a.y as f32;
             }
         }
     }
@@ -85,7 +119,7 @@ impl ActorPrior {
             for r in 0..m {
                 let row = (i * b + k0 + r) * d;
                 let out = (i * m + r) * ACT_DIM;
-                self.add(i, &obs[row..row + d], &mut pre[out..out + ACT_DIM]);
+                self.add(n, i, &obs[row..row + d], &mut pre[out..out + ACT_DIM]);
             }
         }
     }
@@ -113,13 +147,13 @@ mod tests {
         let mut obs = vec![0.0f32; 3 * d];
         observe(&p, &s, &mut obs);
         let mut pre = [0.25f32, -0.5];
-        ActorPrior::Pd.add(1, &obs[d..2 * d], &mut pre);
+        ActorPrior::Pd.add(3, 1, &obs[d..2 * d], &mut pre);
         let want = [0.25 + 8.0 * -0.4 - 0.3, -0.5 + 8.0 * 0.6 - 0.1];
         for (g, w) in pre.iter().zip(want) {
             assert!((g - w).abs() < 1e-5, "{pre:?} vs {want:?}");
         }
         let mut none = [0.25f32, -0.5];
-        ActorPrior::None.add(1, &obs[d..2 * d], &mut none);
+        ActorPrior::None.add(3, 1, &obs[d..2 * d], &mut none);
         assert_eq!(none, [0.25, -0.5]);
     }
 
@@ -135,15 +169,40 @@ mod tests {
             for r in 0..m {
                 let mut one = [0.1f32; ACT_DIM];
                 let row = (i * b + k0 + r) * d;
-                ActorPrior::Pd.add(i, &obs[row..row + d], &mut one);
+                ActorPrior::Pd.add(n, i, &obs[row..row + d], &mut one);
                 assert_eq!(&pre[(i * m + r) * ACT_DIM..(i * m + r + 1) * ACT_DIM], &one);
             }
         }
     }
 
     #[test]
+    fn scripted_is_the_scripted_controllers_unclipped_law_with_the_context_wait() {
+        let p = WorldParams::default();
+        let mut s = WorldState::zeros(3);
+        s.px[..3].copy_from_slice(&[0.0, 0.2, -0.6]);
+        s.py[..3].copy_from_slice(&[0.0, 0.1, 0.7]);
+        s.vx[0] = -0.2;
+        s.lx[..3].copy_from_slice(&[0.9, 0.1, -0.9]);
+        s.ly[..3].copy_from_slice(&[0.4, 0.4, -0.9]);
+        let d = chrono_env::obs_dim(3) + 2;
+        let mut obs = vec![0.0f32; 3 * d];
+        observe(&p, &s, &mut obs);
+        obs[chrono_env::obs_dim(3)] = 0.3; // agent 0's wait distance
+        let mut pre = [0.5f32, -0.25];
+        ActorPrior::Scripted.add(3, 0, &obs[..d], &mut pre);
+        let a = unclipped_action(&obs[..d], 3, 0, 0.3, &ScriptedGains::default());
+        assert!(a.x.abs() > 1.0, "unclipped: {a:?}");
+        assert!((pre[0] - (0.5 + a.x as f32)).abs() < 1e-6 && (pre[1] - (-0.25 + a.y as f32)).abs() < 1e-6);
+        // Holding back changes it, and a neighbour 0.22 m away pushes agent 0 away from it.
+        let free = unclipped_action(&obs[..d], 3, 0, 0.0, &ScriptedGains::default());
+        assert!((free - a).norm() > 1.0, "{free:?} vs {a:?}");
+        assert!(ActorPrior::Scripted.fits(3, d) && !ActorPrior::Scripted.fits(3, d - 2));
+        assert_eq!(ActorPrior::Scripted.min_obs_dim(3), chrono_env::obs_dim(3) + 1);
+    }
+
+    #[test]
     fn names_round_trip() {
-        for p in [ActorPrior::None, ActorPrior::Pd] {
+        for p in [ActorPrior::None, ActorPrior::Pd, ActorPrior::Scripted] {
             assert_eq!(ActorPrior::from_name(p.name()), Some(p));
         }
         assert_eq!(ActorPrior::from_name("PD"), None);

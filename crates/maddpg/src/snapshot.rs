@@ -122,7 +122,7 @@ impl ActorSnapshot {
             self.h2.iter_mut().for_each(|x| *x = x.max(0.0));
             let a = &mut actions[i * ACT_DIM..(i + 1) * ACT_DIM];
             dense(&self.h2, seg(ix::A_W3, h * ACT_DIM), seg(ix::A_B3, ACT_DIM), a);
-            self.prior.add(i, &obs[i * d..(i + 1) * d], a);
+            self.prior.add(self.n_agents, i, &obs[i * d..(i + 1) * d], a);
             a.iter_mut().for_each(|x| *x = x.tanh());
         }
     }
