@@ -57,6 +57,11 @@ declare -A V=(
   [plus-noise0.2]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,finetune.noise-std=0.2"
   [plus-warmup2500]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,finetune.actor-delay=2500"
   [plus-actor1e-5-warmup2500]="finetune.actor-lr=1e-5,finetune.critic-lr=3e-3,schedule.reward=team,finetune.actor-delay=2500"
+  [plus-actor1e-5-gate40x5]="finetune.actor-lr=1e-5,finetune.critic-lr=3e-3,schedule.reward=team,finetune.gate-every=40,finetune.gate-episodes=5"
+  [plus-gate40x5]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,finetune.gate-every=40,finetune.gate-episodes=5"
+  [plus-gate20x5]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,finetune.gate-every=20,finetune.gate-episodes=5"
+  [plus-actor3e-4-gate40x5]="finetune.actor-lr=3e-4,finetune.critic-lr=3e-3,schedule.reward=team,finetune.gate-every=40,finetune.gate-episodes=5"
+  [plus-gate40x10]="finetune.actor-lr=1e-4,finetune.critic-lr=3e-3,schedule.reward=team,finetune.gate-every=40,finetune.gate-episodes=10"
 )
 variants=("$@")
 # "paper" adds nothing: the experiment file's own fine-tuning, the paper's unless the file sets finetune-set.

@@ -248,6 +248,10 @@ fn fine_tuning_stopped_and_resumed_equals_uninterrupted() {
     fine_tune_stop_resume("ftp", &plus);
     let csv = |tag: &str| without_wall(&tmp_path(tag).join("eval-task5.csv"));
     assert_ne!(csv("ft-a"), csv("ftp-a"), "the fine-tuning settings changed nothing");
+    // Evaluation-gated: 8 episodes are T T G G G G T T, so the stop after 5 is inside the gate
+    // (its incumbent and partial sums are in the saved state).
+    fine_tune_stop_resume("ftg", &["finetune.gate-every=2", "finetune.gate-episodes=2"]);
+    assert_ne!(csv("ft-a"), csv("ftg-a"), "the gate changed nothing");
 }
 
 fn fine_tune_stop_resume(tag: &str, sets: &[&str]) {

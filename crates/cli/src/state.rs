@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, bail, Context, Result};
 use chrono_maddpg::{Maddpg, MaddpgConfig, ReplayBuffer};
-use chrono_meta::{Base, Learner, RngPos, Rngs, Schedule, Slot, TrainState};
+use chrono_meta::{Base, GateState, Learner, RngPos, Rngs, Schedule, Slot, TrainState};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -89,7 +89,21 @@ struct Manifest {
     has_theta: bool,
     task_stream: Stream,
     learner: Vec<LearnerEntry>,
+    /// Evaluation-gated fine-tuning's progress; its incumbent is `incumbent.safetensors`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    gate: Option<GateEntry>,
     file: Vec<FileSum>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+struct GateEntry {
+    gates: u64,
+    played: u64,
+    phase: u64,
+    candidate_sum: f64,
+    incumbent_sum: f64,
+    accepted: u64,
 }
 
 /// FNV-1a, 64 bits, over little-endian 64-bit words (a tail shorter than 8 bytes is padded
@@ -258,6 +272,11 @@ pub fn save(run_dir: &Path, state: &TrainState, header: &Header) -> Result<PathB
         theta.save(&p)?;
         sum_of("theta.safetensors", hash_file(&p)?);
     }
+    if let Some(g) = &state.gate {
+        let p = tmp.join("incumbent.safetensors");
+        g.incumbent.save(&p)?;
+        sum_of("incumbent.safetensors", hash_file(&p)?);
+    }
     let mut learners = Vec::new();
     for (k, s) in state.slots.iter().enumerate() {
         let f = format!("learner-{k}.safetensors");
@@ -285,6 +304,14 @@ pub fn save(run_dir: &Path, state: &TrainState, header: &Header) -> Result<PathB
         has_theta: state.theta.is_some(),
         task_stream: stream_of(&state.tasks),
         learner: learners,
+        gate: state.gate.as_ref().map(|g| GateEntry {
+            gates: g.gates,
+            played: g.played,
+            phase: g.phase,
+            candidate_sum: g.candidate_sum,
+            incumbent_sum: g.incumbent_sum,
+            accepted: g.accepted,
+        }),
         file: files,
     };
     let text = toml::to_string(&m).context("serialize the state manifest")?;
@@ -367,6 +394,18 @@ pub fn load(dir: &Path, spec: &Spec<'_>) -> Result<(TrainState, Header)> {
         Ok(Maddpg::load(spec.maddpg, p, spec.n_agents, spec.obs_dim)?)
     };
     let theta = if m.has_theta { Some(maddpg("theta.safetensors")?) } else { None };
+    let gate = match &m.gate {
+        None => None,
+        Some(g) => Some(GateState {
+            incumbent: maddpg("incumbent.safetensors")?,
+            gates: g.gates,
+            played: g.played,
+            phase: g.phase,
+            candidate_sum: g.candidate_sum,
+            incumbent_sum: g.incumbent_sum,
+            accepted: g.accepted,
+        }),
+    };
     let mut slots = Vec::new();
     for (k, l) in m.learner.iter().enumerate() {
         let net = maddpg(&format!("learner-{k}.safetensors"))?;
@@ -389,6 +428,7 @@ pub fn load(dir: &Path, spec: &Spec<'_>) -> Result<(TrainState, Header)> {
         tasks: rng_of(&m.task_stream, &format!("{}: task stream", mp.display()))?,
         base: Base { updates: m.base_updates, env_steps: m.base_env_steps, episodes: m.base_episodes },
         wall_s: m.wall_s,
+        gate,
     };
     Ok((state, m.header))
 }

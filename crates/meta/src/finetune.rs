@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{check, Result};
 use crate::evaluate::EvalConfig;
+use crate::gate::GateConfig;
 use crate::learner::{LearnReward, Learner, Schedule};
 use crate::state::TrainState;
 use crate::train::{train_from, EvalRow, Reporter, TrainConfig};
@@ -57,6 +58,11 @@ pub struct FinetuneConfig {
     /// Fine-tuning only: `schedule.reward`, what the critics learn (`own` or `team`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reward: Option<LearnReward>,
+    /// Evaluation-gated updates ([`crate::gate`]): training episodes between two gates, 0 = no
+    /// gate (the default). A gate's comparison episodes count in `episodes`.
+    pub gate_every: u64,
+    /// Episodes each of the two policies plays per gate (on the same resets). Default 5.
+    pub gate_episodes: u64,
 }
 
 impl Default for FinetuneConfig {
@@ -75,6 +81,8 @@ impl Default for FinetuneConfig {
             warmup: None,
             actor_delay: None,
             reward: None,
+            gate_every: 0,
+            gate_episodes: GateConfig::default().episodes,
         }
     }
 }
@@ -91,7 +99,13 @@ impl FinetuneConfig {
         check(unit, "finetune.lr-end", show(self.lr_end), "must be between 0 and 1")?;
         let noise = self.noise_std.is_none_or(|x| x.is_finite() && x >= 0.0);
         check(noise, "finetune.noise-std", show(self.noise_std), "must be finite and >= 0")?;
-        check(self.warmup != Some(0), "finetune.warmup", 0, "must be at least 1")
+        check(self.warmup != Some(0), "finetune.warmup", 0, "must be at least 1")?;
+        self.gate().validate()
+    }
+
+    /// The gate of [`crate::gate`] this table asks for.
+    pub fn gate(&self) -> GateConfig {
+        GateConfig { every: self.gate_every, episodes: self.gate_episodes }
     }
 
     /// The learner's config and schedule for fine-tuning: `maddpg` and `schedule` with this
@@ -146,7 +160,12 @@ pub fn finetune_learner(mut maddpg: Maddpg, schedule: &Schedule, cfg: &FinetuneC
 
 /// The single-task training config of fine-tuning.
 pub fn finetune_train_config(cfg: &FinetuneConfig) -> TrainConfig {
-    TrainConfig { episodes: cfg.episodes, eval_every: cfg.eval_every, checkpoint_every: cfg.checkpoint_every }
+    TrainConfig {
+        episodes: cfg.episodes,
+        eval_every: cfg.eval_every,
+        checkpoint_every: cfg.checkpoint_every,
+        gate: cfg.gate(),
+    }
 }
 
 /// Fine-tune `maddpg` on `task` and report a row at episode 0 and every `eval_every` episodes.

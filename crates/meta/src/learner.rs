@@ -5,6 +5,7 @@
 
 use chrono_env::{Env, Flow, Observer, Rollout, Transition};
 use chrono_maddpg::{ActorSnapshot, Batch, Maddpg, ReplayBuffer};
+use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{check, Error, Result};
@@ -114,6 +115,9 @@ struct Collect<'a> {
     actions: Vec<f32>,
     rewards: Vec<f32>,
     fault: Option<Error>,
+    /// Update the networks on schedule (training) or only store the transitions (a gate's
+    /// episode, [`Learner::play_episode`]: the policy it plays must not change under it).
+    learn: bool,
 }
 
 impl Collect<'_> {
@@ -144,6 +148,9 @@ impl Collect<'_> {
         }
         self.replay.push(t.obs, &self.actions, &self.rewards, t.next_obs)?;
         *self.env_steps += 1;
+        if !self.learn {
+            return Ok(());
+        }
         let s = self.schedule;
         if self.replay.len() >= s.warmup && *self.env_steps % s.update_every as u64 == 0 && s.updates > 0 {
             self.maddpg.set_actor_frozen(*self.env_steps <= s.actor_delay);
@@ -233,28 +240,63 @@ impl Learner {
 
     /// Play one exploring episode of `env`'s current task, store it, and update on schedule.
     pub fn train_episode(&mut self, env: &mut Env, rollout: &mut Rollout, rngs: &mut Rngs) -> Result<f64> {
+        self.episode(env, rollout, None, &mut rngs.env, &mut rngs.noise, &mut rngs.replay, true)
+    }
+
+    /// Play one episode with `policy` (the learner's own actors or another's, as it is: its noise
+    /// is not touched), storing its transitions in the replay buffer and counting its env steps
+    /// and the episode, but with no update: evaluation-gated fine-tuning
+    /// ([`crate::gate`]) plays its comparison episodes with this, so they are experience of the
+    /// task and part of its budget. `env_rng` draws the reset, `noise_rng` the noise (if any).
+    pub fn play_episode(
+        &mut self,
+        env: &mut Env,
+        rollout: &mut Rollout,
+        policy: &mut ActorSnapshot,
+        env_rng: &mut rand_chacha::ChaCha8Rng,
+        noise_rng: &mut rand_chacha::ChaCha8Rng,
+    ) -> Result<f64> {
+        // No update, so the replay stream is not drawn from: a throwaway one.
+        let mut unused = rand_chacha::ChaCha8Rng::from_seed([0; 32]);
+        self.episode(env, rollout, Some(policy), env_rng, noise_rng, &mut unused, false)
+    }
+
+    /// One episode played with `policy`, or the learner's own exploring actors if `None`.
+    #[allow(clippy::too_many_arguments)]
+    fn episode(
+        &mut self,
+        env: &mut Env,
+        rollout: &mut Rollout,
+        policy: Option<&mut ActorSnapshot>,
+        env_rng: &mut rand_chacha::ChaCha8Rng,
+        noise_rng: &mut rand_chacha::ChaCha8Rng,
+        replay_rng: &mut rand_chacha::ChaCha8Rng,
+        learn: bool,
+    ) -> Result<f64> {
         let n = env.n_agents();
+        let Learner { maddpg, replay, policy: own, schedule, env_steps, episodes, batch } = self;
+        let policy = policy.unwrap_or(own);
         let mut c = Collect {
-            maddpg: &mut self.maddpg,
-            replay: &mut self.replay,
-            batch: &mut self.batch,
-            schedule: &self.schedule,
-            env_steps: &mut self.env_steps,
-            replay_rng: &mut rngs.replay,
-            episode: self.episodes,
+            maddpg,
+            replay,
+            batch,
+            schedule,
+            env_steps,
+            replay_rng,
+            episode: *episodes,
             actions: vec![0.0; 2 * n],
             rewards: vec![0.0; n],
             fault: None,
+            learn,
         };
-        let stats = rollout.episode(env, &mut self.policy, &mut c, &mut rngs.env, &mut rngs.noise);
+        let stats = rollout.episode(env, policy, &mut c, env_rng, noise_rng);
         if let Some(e) = c.fault {
             return Err(e);
         }
-        self.episodes += 1;
+        *episodes += 1;
         Ok(stats.team_return)
     }
 
-    /// The deterministic actors (no exploration noise), for evaluation.
     pub fn greedy_policy(&self) -> ActorSnapshot {
         let mut p = self.policy.clone();
         p.set_noise_std(0.0);

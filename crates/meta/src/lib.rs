@@ -3,6 +3,7 @@
 //! statistics of their results.
 pub mod error;
 pub mod evaluate;
+pub mod gate;
 pub mod learner;
 pub mod state;
 pub mod stats;
@@ -11,6 +12,7 @@ pub mod train;
 
 pub use error::{Error, Result};
 pub use evaluate::{evaluate, EvalConfig};
+pub use gate::{GateConfig, GateState};
 pub use learner::{LearnReward, Learner, Schedule};
 pub use state::{Base, RngPos, Slot, TrainState};
 pub use stats::{summarize, Summary};

@@ -7,6 +7,7 @@ use chrono_maddpg::Maddpg;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+use crate::gate::GateState;
 use crate::learner::Learner;
 use crate::pretrain::Method;
 use crate::streams::{stream, Rngs, Stream};
@@ -75,6 +76,8 @@ pub struct TrainState {
     pub base: Base,
     /// Wall-clock seconds spent training so far, over every session of the run.
     pub wall_s: f64,
+    /// Evaluation-gated fine-tuning's incumbent and progress (crate::gate); `None` when not gated.
+    pub gate: Option<GateState>,
 }
 
 impl TrainState {
@@ -88,6 +91,7 @@ impl TrainState {
             tasks: stream(seed, Stream::Tasks, 0),
             base,
             wall_s: 0.0,
+            gate: None,
         }
     }
 
@@ -105,6 +109,7 @@ impl TrainState {
             tasks: stream(seed, Stream::Tasks, 0),
             base: Base::default(),
             wall_s: 0.0,
+            gate: None,
         }
     }
 

@@ -17,6 +17,9 @@ pub enum Stream {
     Replay = 3,
     /// Task sampling (META, DR).
     Tasks = 4,
+    /// Env resets of evaluation-gated fine-tuning's comparison episodes (crate::gate); `sub`
+    /// is `gate << 16 | episode`, so the two policies a gate compares play the same resets.
+    Gate = 5,
 }
 
 /// The stream `s` of run seed `seed`; `sub` separates parallel copies (inner loop slots).

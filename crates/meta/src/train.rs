@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{check, Error, Result};
 use crate::evaluate::{evaluate, EvalConfig};
+use crate::gate::{GateConfig, GateState};
 use crate::learner::Learner;
 use crate::state::TrainState;
 use crate::stats::Summary;
@@ -66,11 +67,14 @@ pub struct TrainConfig {
     /// first and the one written when stopped. Default 250 (a state costs ~70 ms of fsyncs
     /// here, docs/implementation-details.md).
     pub checkpoint_every: u64,
+    /// Evaluation-gated updates (fine-tuning sets it from `[finetune]`; not a `[train]` key).
+    #[serde(skip)]
+    pub gate: GateConfig,
 }
 
 impl Default for TrainConfig {
     fn default() -> Self {
-        TrainConfig { episodes: 3000, eval_every: 25, checkpoint_every: 250 }
+        TrainConfig { episodes: 3000, eval_every: 25, checkpoint_every: 250, gate: GateConfig::default() }
     }
 }
 
@@ -78,7 +82,8 @@ impl TrainConfig {
     /// Check the values.
     pub fn validate(&self) -> Result<()> {
         check(self.episodes >= 1, "train.episodes", self.episodes, "must be at least 1")?;
-        check(self.eval_every >= 1, "train.eval-every", self.eval_every, "must be at least 1")
+        check(self.eval_every >= 1, "train.eval-every", self.eval_every, "must be at least 1")?;
+        self.gate.validate()
     }
 }
 
@@ -145,6 +150,12 @@ pub fn train_from(
         };
         emit(r, reporter)
     };
+    if cfg.gate.every > 0 && state.gate.is_none() {
+        if state.done > 0 {
+            return Err(Error::Report("a gated run resumed from a state saved without its gate".into()));
+        }
+        state.gate = Some(GateState::new(&state.slots[0].learner));
+    }
     let (mut last, mut flow) = if state.done == 0 {
         row(&state.slots[0].learner, env, Some(reporter))?
     } else {
@@ -152,14 +163,23 @@ pub fn train_from(
         row(&state.slots[0].learner, env, None)?
     };
     while flow == Flow::Continue && state.done < cfg.episodes {
-        let TrainState { slots, tasks: task_rng, .. } = &mut *state;
+        let TrainState { slots, tasks: task_rng, gate, done, .. } = &mut *state;
         let slot = &mut slots[0];
-        if tasks.len() > 1 {
-            env.set_task(tasks[task_rng.random_range(0..tasks.len())])?;
-        } else {
-            env.set_task(tasks[0])?;
+        match gate {
+            // A comparison episode (tasks.len() == 1: fine-tuning is single-task).
+            Some(g) if g.due(&cfg.gate, *done, cfg.episodes) => {
+                env.set_task(tasks[0])?;
+                g.step(&cfg.gate, &mut slot.learner, env, &mut rollout, &slot.rngs.env)?;
+            }
+            _ => {
+                if tasks.len() > 1 {
+                    env.set_task(tasks[task_rng.random_range(0..tasks.len())])?;
+                } else {
+                    env.set_task(tasks[0])?;
+                }
+                slot.learner.train_episode(env, &mut rollout, &mut slot.rngs)?;
+            }
         }
-        slot.learner.train_episode(env, &mut rollout, &mut slot.rngs)?;
         let (done, steps) = (slot.learner.episodes - base.episodes, slot.learner.env_steps - base.env_steps);
         state.done = done;
         flow = reporter.progress(done, steps);
