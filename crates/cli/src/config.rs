@@ -271,9 +271,13 @@ fn resolve(name: &str, cfg: Config) -> Result<Resolved> {
     let task_idx = cfg.tasks.task.unwrap_or(*split.test.first().unwrap_or(&0));
     let task = Task::from_index(n, task_idx).map_err(|er| bad(&er, "tasks"))?;
     cfg.maddpg.validate().map_err(|er| bad(&er, ""))?;
-    if cfg.maddpg.actor_prior == chrono_maddpg::ActorPrior::Scripted && sp.context == OrderContext::None {
+    let prior = cfg.maddpg.actor_prior;
+    if matches!(prior, chrono_maddpg::ActorPrior::Scripted | chrono_maddpg::ActorPrior::ScriptedExact)
+        && sp.context == OrderContext::None
+    {
         return Err(Usage(format!(
-            "{name}: maddpg.actor-prior = \"scripted\": holds agents back at the order context's wait distance, so it needs env.context = \"inferred\" or \"oracle\" (env.context is \"none\")"
+            "{name}: maddpg.actor-prior = \"{}\": holds agents back at the order context's wait distance, so it needs env.context = \"inferred\" or \"oracle\" (env.context is \"none\")",
+            prior.name()
         ))
         .into());
     }
@@ -330,7 +334,7 @@ mod tests {
         let e = parse("x.toml", "", &sets).unwrap_err().to_string();
         assert_eq!(
             e,
-            "x.toml with --set maddpg.actor-prior=PD: unknown variant `PD`, expected one of `none`, `pd`, `scripted`"
+            "x.toml with --set maddpg.actor-prior=PD: unknown variant `PD`, expected one of `none`, `pd`, `scripted`, `scripted-exact`"
         );
         let r = parse("x.toml", "", &["maddpg.actor-prior=pd".into()]).unwrap();
         assert_eq!(r.cfg.maddpg.actor_prior, chrono_maddpg::ActorPrior::Pd);

@@ -98,6 +98,7 @@ fn ref_act(l: &ParamLayout, p: &[f64], i: usize, obs: &[f64]) -> Vec<f64> {
         crate::prior::ActorPrior::None => 0.0,
         crate::prior::ActorPrior::Pd => 8.0 * obs[4 + 2 * i + c] - obs[c],
         crate::prior::ActorPrior::Scripted => scripted(c),
+        crate::prior::ActorPrior::ScriptedExact => scripted(c).clamp(-0.999, 0.999).atanh(),
     };
     pre.iter().enumerate().map(|(c, v)| (v + prior(c)).tanh()).collect()
 }
@@ -643,14 +644,21 @@ fn prior_config_and_parameters_must_agree() {
 const D_CTX: usize = 14;
 
 fn scripted_learner(seed: u64, init: ActorOutputInit) -> Maddpg {
-    let cfg = MaddpgConfig { actor_prior: ActorPrior::Scripted, actor_output_init: init, ..cfg() };
+    prior_learner_with(ActorPrior::Scripted, seed, init)
+}
+
+fn prior_learner_with(prior: ActorPrior, seed: u64, init: ActorOutputInit) -> Maddpg {
+    let cfg = MaddpgConfig { actor_prior: prior, actor_output_init: init, ..cfg() };
     cfg.init(N, D_CTX, &mut ChaCha8Rng::seed_from_u64(seed)).unwrap()
 }
 
 #[test]
 fn scripted_prior_losses_and_gradients_match_the_reference() {
-    for init in [ActorOutputInit::Uniform, ActorOutputInit::Zero] {
-        let mut m = scripted_learner(5, init);
+    let cases = [ActorOutputInit::Uniform, ActorOutputInit::Zero]
+        .into_iter()
+        .flat_map(|init| [ActorPrior::Scripted, ActorPrior::ScriptedExact].map(move |p| (p, init)));
+    for (prior, init) in cases {
+        let mut m = prior_learner_with(prior, 5, init);
         // Observations in [-1, 1]: agents within 0.36 m of each other (repulsion on) and not,
         // landmarks nearer and farther than the wait distance (float 12).
         let b = random_batch(N, D_CTX, 9, 6);
@@ -716,4 +724,25 @@ fn the_scripted_prior_needs_the_context_float() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("maddpg.actor-prior") && err.contains(">= 13"), "{err}");
+}
+
+#[test]
+fn scripted_exact_with_a_zero_output_layer_acts_as_the_clipped_controller() {
+    let z = prior_learner_with(ActorPrior::ScriptedExact, 7, ActorOutputInit::Zero);
+    // The observation of the zero-output test above: unclipped x actions -0.58889 and 2.88889.
+    let mut obs = vec![0.0f32; N * D_CTX];
+    obs[0] = 0.1;
+    obs[4] = 0.5;
+    obs[8] = 0.1;
+    obs[12] = 0.2;
+    obs[D_CTX + 8] = -0.1;
+    let mut a = vec![0.0; N * 2];
+    z.act_deterministic(&obs, &mut a).unwrap();
+    let mut s = vec![0.0; N * 2];
+    z.actor_snapshot().act_deterministic(&obs, &mut s).unwrap();
+    assert_eq!(a, s);
+    let want = [-0.58889, 0.0, 0.999, 0.0];
+    for k in 0..4 {
+        assert_close(a[k] as f64, want[k], 1e-5, 0.0, "scripted-exact = the clipped law (0.999 at the limit)");
+    }
 }

@@ -44,7 +44,17 @@ pub enum ActorPrior {
     /// (`maddpg.actor-output-init = "zero"`) the actor starts as that controller, up to tanh
     /// instead of clipping (issue 7, session 7).
     Scripted,
+    /// `tanh(MLP_i(o_i) + atanh(clip(s_i(o_i), -EXACT_LIMIT, EXACT_LIMIT)))`: the same law, put
+    /// through the inverse of the actor's tanh after the scripted controller's own clipping, so
+    /// that with a zero output layer the actor's action is the controller's (to within 1e-3),
+    /// where `scripted` gives `tanh(s_i)`, softer than clipping between |s| = 0.2 and 3 (measured:
+    /// 0.8-0.9 of team return at beta 3, session 7).
+    ScriptedExact,
 }
+
+/// Largest |action| the `scripted-exact` prior asks of the tanh: `atanh(1)` is infinite, and
+/// `atanh(1 - 1e-3) = 3.8` keeps the pre-activation small enough for the MLP to move it.
+pub const EXACT_LIMIT: f64 = 1.0 - 1e-3;
 
 impl ActorPrior {
     /// The TOML / checkpoint-header spelling.
@@ -53,6 +63,7 @@ impl ActorPrior {
             ActorPrior::None => "none",
             ActorPrior::Pd => "pd",
             ActorPrior::Scripted => "scripted",
+            ActorPrior::ScriptedExact => "scripted-exact",
         }
     }
 
@@ -62,6 +73,7 @@ impl ActorPrior {
             "none" => Some(ActorPrior::None),
             "pd" => Some(ActorPrior::Pd),
             "scripted" => Some(ActorPrior::Scripted),
+            "scripted-exact" => Some(ActorPrior::ScriptedExact),
             _ => None,
         }
     }
@@ -74,7 +86,7 @@ impl ActorPrior {
         match self {
             ActorPrior::None => true,
             ActorPrior::Pd => obs_dim >= chrono_env::obs_dim(n_agents),
-            ActorPrior::Scripted => obs_dim > chrono_env::obs_dim(n_agents),
+            ActorPrior::Scripted | ActorPrior::ScriptedExact => obs_dim > chrono_env::obs_dim(n_agents),
         }
     }
 
@@ -83,7 +95,7 @@ impl ActorPrior {
         match self {
             ActorPrior::None => 1,
             ActorPrior::Pd => chrono_env::obs_dim(n_agents),
-            ActorPrior::Scripted => chrono_env::obs_dim(n_agents) + 1,
+            ActorPrior::Scripted | ActorPrior::ScriptedExact => chrono_env::obs_dim(n_agents) + 1,
         }
     }
 
@@ -104,6 +116,13 @@ impl ActorPrior {
                 let a = unclipped_action(obs, n, i, hold, &ScriptedGains::default());
                 pre[0] += a.x as f32;
                 pre[1] += a.y as f32;
+            }
+            ActorPrior::ScriptedExact => {
+                let hold = context_wait_distance(obs, n);
+                let a = unclipped_action(obs, n, i, hold, &ScriptedGains::default());
+                let exact = |x: f64| x.clamp(-EXACT_LIMIT, EXACT_LIMIT).atanh() as f32;
+                pre[0] += exact(a.x);
+                pre[1] += exact(a.y);
             }
         }
     }
@@ -198,11 +217,19 @@ mod tests {
         assert!((free - a).norm() > 1.0, "{free:?} vs {a:?}");
         assert!(ActorPrior::Scripted.fits(3, d) && !ActorPrior::Scripted.fits(3, d - 2));
         assert_eq!(ActorPrior::Scripted.min_obs_dim(3), chrono_env::obs_dim(3) + 1);
+        // scripted-exact: tanh of its term is the clipped law.
+        let mut exact = [0.0f32; 2];
+        ActorPrior::ScriptedExact.add(3, 0, &obs[..d], &mut exact);
+        let want = [a.x.clamp(-1.0, 1.0), a.y.clamp(-1.0, 1.0)];
+        for c in 0..2 {
+            assert!((exact[c].tanh() as f64 - want[c]).abs() <= 1.01e-3, "{exact:?} vs {want:?}");
+        }
+        assert!(ActorPrior::ScriptedExact.fits(3, d) && !ActorPrior::ScriptedExact.fits(3, d - 2));
     }
 
     #[test]
     fn names_round_trip() {
-        for p in [ActorPrior::None, ActorPrior::Pd, ActorPrior::Scripted] {
+        for p in [ActorPrior::None, ActorPrior::Pd, ActorPrior::Scripted, ActorPrior::ScriptedExact] {
             assert_eq!(ActorPrior::from_name(p.name()), Some(p));
         }
         assert_eq!(ActorPrior::from_name("PD"), None);

@@ -101,7 +101,10 @@ impl GateState {
             return true;
         }
         let trained = done - self.played;
-        trained > 0 && trained % cfg.every == 0 && trained / cfg.every > self.gates && done + cfg.episodes_per_gate() <= total
+        trained > 0
+            && trained % cfg.every == 0
+            && trained / cfg.every > self.gates
+            && done + cfg.episodes_per_gate() <= total
     }
 
     /// Play the current gate's next comparison episode; after its last, accept or reject.
