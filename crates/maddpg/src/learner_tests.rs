@@ -590,18 +590,22 @@ fn prior_learner(seed: u64) -> Maddpg {
 
 #[test]
 fn pd_prior_losses_and_gradients_match_the_reference() {
-    let mut m = prior_learner(3);
-    let b = random_batch(N, D_ENV, 9, 4);
+    assert_update_matches_the_reference(prior_learner(3), &random_batch(N, D_ENV, 9, 4));
+}
+
+/// Finite-difference gradients of the critics' loss, then one update's critic and actor losses,
+/// against the f64 reference (whatever prior the learner has).
+fn assert_update_matches_the_reference(mut m: Maddpg, b: &Batch) {
     let (l, before_online, target) = (m.layout().clone(), f64s(m.params()), f64s(m.target_params()));
     let gamma = m.config().gamma;
-    let critic_total = |p: &[f64]| (0..N).map(|i| ref_critic_loss(&l, p, &target, &b, gamma, i)).sum::<f64>();
-    assert_gradients_match(m.clone(), &b, &critic_total, 3);
-    let stats = m.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
+    let critic_total = |p: &[f64]| (0..N).map(|i| ref_critic_loss(&l, p, &target, b, gamma, i)).sum::<f64>();
+    assert_gradients_match(m.clone(), b, &critic_total, 3);
+    let stats = m.update(b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
     for i in 0..N {
-        let want = ref_critic_loss(&l, &before_online, &target, &b, gamma, i);
+        let want = ref_critic_loss(&l, &before_online, &target, b, gamma, i);
         assert_close(stats.critic_loss[i] as f64, want, 1e-5, 1e-4, "critic loss");
     }
-    assert_actor_loss_matches(&m, &before_online, &stats, &b);
+    assert_actor_loss_matches(&m, &before_online, &stats, b);
 }
 
 #[test]
@@ -658,20 +662,9 @@ fn scripted_prior_losses_and_gradients_match_the_reference() {
         .into_iter()
         .flat_map(|init| [ActorPrior::Scripted, ActorPrior::ScriptedExact].map(move |p| (p, init)));
     for (prior, init) in cases {
-        let mut m = prior_learner_with(prior, 5, init);
         // Observations in [-1, 1]: agents within 0.36 m of each other (repulsion on) and not,
         // landmarks nearer and farther than the wait distance (float 12).
-        let b = random_batch(N, D_CTX, 9, 6);
-        let (l, before_online, target) = (m.layout().clone(), f64s(m.params()), f64s(m.target_params()));
-        let gamma = m.config().gamma;
-        let critic_total = |p: &[f64]| (0..N).map(|i| ref_critic_loss(&l, p, &target, &b, gamma, i)).sum::<f64>();
-        assert_gradients_match(m.clone(), &b, &critic_total, 3);
-        let stats = m.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
-        for i in 0..N {
-            let want = ref_critic_loss(&l, &before_online, &target, &b, gamma, i);
-            assert_close(stats.critic_loss[i] as f64, want, 1e-5, 1e-4, "critic loss");
-        }
-        assert_actor_loss_matches(&m, &before_online, &stats, &b);
+        assert_update_matches_the_reference(prior_learner_with(prior, 5, init), &random_batch(N, D_CTX, 9, 6));
     }
 }
 
