@@ -47,8 +47,8 @@ pub enum ActorPrior {
     /// `tanh(MLP_i(o_i) + atanh(clip(s_i(o_i), -EXACT_LIMIT, EXACT_LIMIT)))`: the same law, put
     /// through the inverse of the actor's tanh after the scripted controller's own clipping, so
     /// that with a zero output layer the actor's action is the controller's (to within 1e-3),
-    /// where `scripted` gives `tanh(s_i)`, softer than clipping between |s| = 0.2 and 3 (measured:
-    /// 0.8-0.9 of team return at beta 3, session 7).
+    /// where `scripted` gives `tanh(s_i)`, softer than clipping between |s| = 0.2 and 3 (measured at
+    /// epoch 0, beta 3, training orders: 0.7 of team return at N = 3, 0.9 at N = 4; session 7).
     ScriptedExact,
 }
 
