@@ -76,7 +76,7 @@ fn a_worse_candidate_goes_back_to_the_incumbent_and_a_better_one_stays() {
     let (l, g, inc, cand) = gate_once(4.0, 0.0);
     assert_ne!(inc, cand);
     assert_eq!(actors(&l), inc, "rejected: the incumbent's actors, bit for bit");
-    assert_eq!((g.gates, g.accepted, g.played, g.phase), (1, 0, 6, 0));
+    assert_eq!((g.progress.gates, g.progress.accepted, g.progress.played, g.progress.phase), (1, 0, 6, 0));
     // The comparison episodes are experience and budget: 6 episodes of 25 steps, no update.
     assert_eq!((l.episodes, l.env_steps, l.replay.len(), l.maddpg.updates()), (6, 150, 150, 0));
     let mut snap = l.greedy_policy();
@@ -91,7 +91,7 @@ fn a_worse_candidate_goes_back_to_the_incumbent_and_a_better_one_stays() {
     assert_ne!(inc, cand);
     assert_eq!(actors(&l), cand, "accepted: the candidate stays");
     assert_eq!(&g.incumbent.params()[..cand.len()], &cand[..], "and becomes the incumbent");
-    assert_eq!((g.gates, g.accepted), (1, 1));
+    assert_eq!((g.progress.gates, g.progress.accepted), (1, 1));
 }
 
 #[test]
@@ -104,10 +104,11 @@ fn the_gate_runs_every_k_training_episodes_and_fits_the_budget() {
     for done in 0..15 {
         if g.due(&cfg, done, 15) {
             plan.push('G');
-            g.played += 1;
-            g.phase = (g.phase + 1) % cfg.episodes_per_gate();
-            if g.phase == 0 {
-                g.gates += 1;
+            let p = &mut g.progress;
+            p.played += 1;
+            p.phase = (p.phase + 1) % cfg.episodes_per_gate();
+            if p.phase == 0 {
+                p.gates += 1;
             }
         } else {
             plan.push('T');

@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, bail, Context, Result};
 use chrono_maddpg::{Maddpg, MaddpgConfig, ReplayBuffer};
-use chrono_meta::{Base, GateState, Learner, RngPos, Rngs, Schedule, Slot, TrainState};
+use chrono_meta::{Base, GateProgress, GateState, Learner, RngPos, Rngs, Schedule, Slot, TrainState};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -91,19 +91,8 @@ struct Manifest {
     learner: Vec<LearnerEntry>,
     /// Evaluation-gated fine-tuning's progress; its incumbent is `incumbent.safetensors`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    gate: Option<GateEntry>,
+    gate: Option<GateProgress>,
     file: Vec<FileSum>,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, rename_all = "kebab-case")]
-struct GateEntry {
-    gates: u64,
-    played: u64,
-    phase: u64,
-    candidate_sum: f64,
-    incumbent_sum: f64,
-    accepted: u64,
 }
 
 /// FNV-1a, 64 bits, over little-endian 64-bit words (a tail shorter than 8 bytes is padded
@@ -304,14 +293,7 @@ pub fn save(run_dir: &Path, state: &TrainState, header: &Header) -> Result<PathB
         has_theta: state.theta.is_some(),
         task_stream: stream_of(&state.tasks),
         learner: learners,
-        gate: state.gate.as_ref().map(|g| GateEntry {
-            gates: g.gates,
-            played: g.played,
-            phase: g.phase,
-            candidate_sum: g.candidate_sum,
-            incumbent_sum: g.incumbent_sum,
-            accepted: g.accepted,
-        }),
+        gate: state.gate.as_ref().map(|g| g.progress.clone()),
         file: files,
     };
     let text = toml::to_string(&m).context("serialize the state manifest")?;
@@ -396,15 +378,7 @@ pub fn load(dir: &Path, spec: &Spec<'_>) -> Result<(TrainState, Header)> {
     let theta = if m.has_theta { Some(maddpg("theta.safetensors")?) } else { None };
     let gate = match &m.gate {
         None => None,
-        Some(g) => Some(GateState {
-            incumbent: maddpg("incumbent.safetensors")?,
-            gates: g.gates,
-            played: g.played,
-            phase: g.phase,
-            candidate_sum: g.candidate_sum,
-            incumbent_sum: g.incumbent_sum,
-            accepted: g.accepted,
-        }),
+        Some(progress) => Some(GateState { incumbent: maddpg("incumbent.safetensors")?, progress: progress.clone() }),
     };
     let mut slots = Vec::new();
     for (k, l) in m.learner.iter().enumerate() {

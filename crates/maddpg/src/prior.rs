@@ -111,18 +111,15 @@ impl ActorPrior {
                     *p += PRIOR_KP * obs[g + c] - PRIOR_KD * obs[VELOCITY_OBS + c];
                 }
             }
-            ActorPrior::Scripted => {
+            ActorPrior::Scripted | ActorPrior::ScriptedExact => {
                 let hold = context_wait_distance(obs, n);
                 let a = unclipped_action(obs, n, i, hold, &ScriptedGains::default());
-                pre[0] += a.x as f32;
-                pre[1] += a.y as f32;
-            }
-            ActorPrior::ScriptedExact => {
-                let hold = context_wait_distance(obs, n);
-                let a = unclipped_action(obs, n, i, hold, &ScriptedGains::default());
-                let exact = |x: f64| x.clamp(-EXACT_LIMIT, EXACT_LIMIT).atanh() as f32;
-                pre[0] += exact(a.x);
-                pre[1] += exact(a.y);
+                let term = |x: f64| match self {
+                    ActorPrior::ScriptedExact => x.clamp(-EXACT_LIMIT, EXACT_LIMIT).atanh() as f32,
+                    _ => x as f32,
+                };
+                pre[0] += term(a.x);
+                pre[1] += term(a.y);
             }
         }
     }

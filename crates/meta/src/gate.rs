@@ -26,7 +26,7 @@ use crate::state::RngPos;
 use crate::streams::Stream;
 
 /// When and how long to gate (fine-tuning only; `finetune.gate-every`, `finetune.gate-episodes`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct GateConfig {
     /// Training episodes between gates; 0 = no gate (the default).
     pub every: u64,
@@ -64,6 +64,14 @@ impl GateConfig {
 pub struct GateState {
     /// The last accepted learner (its actors are what a rejected candidate returns to).
     pub incumbent: Maddpg,
+    /// The counters and partial sums (what a saved state records beside the incumbent).
+    pub progress: GateProgress,
+}
+
+/// A gated run's counters and the current gate's partial sums.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct GateProgress {
     /// Gates completed.
     pub gates: u64,
     /// Comparison episodes played so far, over all gates.
@@ -81,29 +89,22 @@ pub struct GateState {
 impl GateState {
     /// A gated run starting from `learner`'s actors.
     pub fn new(learner: &Learner) -> Self {
-        GateState {
-            incumbent: learner.maddpg.clone(),
-            gates: 0,
-            played: 0,
-            phase: 0,
-            candidate_sum: 0.0,
-            incumbent_sum: 0.0,
-            accepted: 0,
-        }
+        GateState { incumbent: learner.maddpg.clone(), progress: GateProgress::default() }
     }
 
     /// Whether the next episode is a comparison episode, after `done` episodes of `total`.
     pub fn due(&self, cfg: &GateConfig, done: u64, total: u64) -> bool {
+        let p = &self.progress;
         if cfg.every == 0 {
             return false;
         }
-        if self.phase > 0 {
+        if p.phase > 0 {
             return true;
         }
-        let trained = done - self.played;
+        let trained = done - p.played;
         trained > 0
             && trained % cfg.every == 0
-            && trained / cfg.every > self.gates
+            && trained / cfg.every > p.gates
             && done + cfg.episodes_per_gate() <= total
     }
 
@@ -118,25 +119,26 @@ impl GateState {
         rollout: &mut Rollout,
         run_stream: &rand_chacha::ChaCha8Rng,
     ) -> Result<()> {
-        let (side, j) = (self.phase / cfg.episodes, self.phase % cfg.episodes);
+        let p = &mut self.progress;
+        let (side, j) = (p.phase / cfg.episodes, p.phase % cfg.episodes);
         let mut resets = rand_chacha::ChaCha8Rng::from_seed(RngPos::of(run_stream).seed);
-        resets.set_stream(((Stream::Gate as u64) << 32) | (self.gates << 16) | j);
+        resets.set_stream(((Stream::Gate as u64) << 32) | (p.gates << 16) | j);
         // Deterministic policies: the noise stream is never drawn from.
         let mut noise = resets.clone();
         let mut policy = if side == 0 { learner.greedy_policy() } else { self.incumbent.actor_snapshot() };
         policy.set_noise_std(0.0);
         let ret = learner.play_episode(env, rollout, &mut policy, &mut resets, &mut noise)?;
         if side == 0 {
-            self.candidate_sum += ret;
+            p.candidate_sum += ret;
         } else {
-            self.incumbent_sum += ret;
+            p.incumbent_sum += ret;
         }
-        self.phase += 1;
-        self.played += 1;
-        if self.phase == cfg.episodes_per_gate() {
-            if self.candidate_sum >= self.incumbent_sum {
+        p.phase += 1;
+        p.played += 1;
+        if p.phase == cfg.episodes_per_gate() {
+            if p.candidate_sum >= p.incumbent_sum {
                 self.incumbent = learner.maddpg.clone();
-                self.accepted += 1;
+                p.accepted += 1;
             } else {
                 let a = learner.maddpg.layout().actor_len;
                 learner.maddpg.params_mut()[..a].copy_from_slice(&self.incumbent.params()[..a]);
@@ -144,10 +146,10 @@ impl GateState {
                 learner.maddpg.write_actor_snapshot(&mut learner.policy)?;
                 learner.policy.set_noise_std(std);
             }
-            self.gates += 1;
-            self.phase = 0;
-            self.candidate_sum = 0.0;
-            self.incumbent_sum = 0.0;
+            p.gates += 1;
+            p.phase = 0;
+            p.candidate_sum = 0.0;
+            p.incumbent_sum = 0.0;
         }
         Ok(())
     }

@@ -12,7 +12,7 @@ pub mod train;
 
 pub use error::{Error, Result};
 pub use evaluate::{evaluate, EvalConfig};
-pub use gate::{GateConfig, GateState};
+pub use gate::{GateConfig, GateProgress, GateState};
 pub use learner::{LearnReward, Learner, Schedule};
 pub use state::{Base, RngPos, Slot, TrainState};
 pub use stats::{summarize, Summary};

@@ -150,6 +150,9 @@ pub fn train_from(
         };
         emit(r, reporter)
     };
+    if cfg.gate.every > 0 && tasks.len() != 1 {
+        return Err(Error::Report(format!("a gate compares policies on one task, this run has {}", tasks.len())));
+    }
     if cfg.gate.every > 0 && state.gate.is_none() {
         if state.done > 0 {
             return Err(Error::Report("a gated run resumed from a state saved without its gate".into()));
@@ -166,7 +169,7 @@ pub fn train_from(
         let TrainState { slots, tasks: task_rng, gate, done, .. } = &mut *state;
         let slot = &mut slots[0];
         match gate {
-            // A comparison episode (tasks.len() == 1: fine-tuning is single-task).
+            // A comparison episode (a gated run has one task, checked above).
             Some(g) if g.due(&cfg.gate, *done, cfg.episodes) => {
                 env.set_task(tasks[0])?;
                 g.step(&cfg.gate, &mut slot.learner, env, &mut rollout, &slot.rngs.env)?;
