@@ -248,7 +248,7 @@ mod tests {
     }
 }
 
-/// Every file shipped in configs/ loads and validates the way `chrono train`, `chrono eval` and
+/// Every file shipped in configs/ and experiments/ loads and validates the way `chrono train`, `chrono eval` and
 /// `chrono experiment` would read it, so a renamed key or an out-of-range value in a config a
 /// user runs by name fails here rather than minutes into their run.
 #[cfg(test)]
@@ -257,9 +257,10 @@ mod shipped_configs {
     use crate::config;
 
     fn shipped() -> Vec<PathBuf> {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
-        let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
-            .unwrap()
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let mut files: Vec<PathBuf> = ["configs", "experiments"]
+            .iter()
+            .flat_map(|d| std::fs::read_dir(root.join(d)).unwrap())
             .map(|e| e.unwrap().path())
             .filter(|p| p.extension().is_some_and(|x| x == "toml"))
             .collect();
@@ -270,7 +271,7 @@ mod shipped_configs {
     #[test]
     fn every_shipped_config_loads() {
         let files = shipped();
-        assert!(files.len() >= 20, "configs/ holds the shipped configs: {files:?}");
+        assert!(files.len() >= 20, "configs/ and experiments/ hold the shipped configs: {files:?}");
         let mut experiments = 0;
         for path in &files {
             let text = std::fs::read_to_string(path).unwrap();
