@@ -35,7 +35,8 @@ pub struct Args {
     /// Episodes between evaluations (overrides finetune.eval-every; default 5).
     #[arg(long, conflicts_with = "resume")]
     eval_every: Option<u64>,
-    /// Seed of the fine-tuning run (default: drawn and recorded).
+    /// Seed of the fine-tuning run (default 1, so the same command gives the same CSV; recorded
+    /// in the run's config.toml).
     #[arg(long, conflicts_with = "resume")]
     seed: Option<u64>,
     /// Config (default: the checkpoint's run config.toml, or built-in defaults).
@@ -58,6 +59,10 @@ pub struct Args {
     #[arg(long, hide = true)]
     stop_after: Option<u64>,
 }
+
+/// The fine-tuning seed without `--seed`: fixed, as `chrono train` takes `run.seed` from its
+/// config, so that one command always gives the same run.
+pub const DEFAULT_SEED: u64 = 1;
 
 /// The newest `runs/*/checkpoint.safetensors` of a training run (by modification time).
 fn newest_checkpoint(runs: &Path) -> Option<PathBuf> {
@@ -109,7 +114,7 @@ pub fn run(a: Args) -> Result<()> {
     });
     let mut sets = a.sets.clone();
     // The fine-tuning run's seed is its own, not the pre-training's.
-    sets.push(format!("run.seed={}", a.seed.unwrap_or_else(rundir::fresh_seed)));
+    sets.push(format!("run.seed={}", a.seed.unwrap_or(DEFAULT_SEED)));
     sets.push(format!("tasks.task={task}"));
     if let Some(e) = a.episodes {
         sets.push(format!("finetune.episodes={e}"));
@@ -175,7 +180,7 @@ pub fn run(a: Args) -> Result<()> {
     let state = TrainState::train(learner, seed);
     let file = format!("eval-task{task}.csv");
     let csv = CsvLog::create(&dir.join(&file), TRAIN_CSV_HEADER)?;
-    eprintln!("run directory: {}", dir.display());
+    eprintln!("run directory: {} (seed {seed})", dir.display());
     go(&a, &r, &dir, &source, state, csv, None, r.cfg.finetune.checkpoint_every)
 }
 
@@ -288,7 +293,7 @@ fn go(
     state::remove_all(dir)?;
     let secs = start.elapsed().as_secs_f64();
     println!(
-        "fine-tuned {source} on task {} for {} episodes ({} env steps, {} updates) in {:.1} s: eval return {:.2} +- {:.2}; {}",
+        "fine-tuned {source} on task {} for {} episodes ({} env steps, {} updates) in {:.1} s: eval return {:.2} +- {:.2} {}; {}",
         task,
         last.episodes,
         last.env_steps,
@@ -296,6 +301,7 @@ fn go(
         secs,
         last.eval.mean,
         last.eval.ci95,
+        crate::training::yardsticks(dir, &dir.join(format!("eval-task{task}.csv")), true),
         dir.join(format!("eval-task{task}.csv")).display()
     );
     Ok(())

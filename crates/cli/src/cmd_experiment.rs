@@ -1,4 +1,4 @@
-//! `chrono experiment --config configs/paper.toml`: the paper's whole protocol. Runs the
+//! `chrono experiment --config configs/paper.toml`: a protocol of pre-training and fine-tuning runs (the paper's, or a variant). Runs the
 //! independent runs in parallel (one thread each), skips runs that already finished, and writes
 //! the report (`tables.md`, figures) when the plan is complete. `--plan` lists the runs;
 //! `--shard i/n` runs one shard of them (Slurm / Kubernetes indices are read from the environment),
@@ -27,6 +27,10 @@ pub struct Args {
     /// validation order from the training split while choosing a variant.
     #[arg(long, value_delimiter = ',', value_name = "T,T")]
     test_tasks: Option<Vec<usize>>,
+    /// Add an override to every run, pre-training and fine-tuning alike (appended to
+    /// experiment.set; repeatable), e.g. --set env.beta=3.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
     /// Add an override to every fine-tuning run (appended to experiment.finetune-set;
     /// repeatable), e.g. --finetune-set finetune.actor-lr=1e-4.
     #[arg(long = "finetune-set", value_name = "KEY=VALUE")]
@@ -59,10 +63,12 @@ pub fn run(a: Args) -> Result<()> {
         }
         cfg.seeds = s;
     }
+    cfg.set.extend(a.sets.iter().cloned());
     cfg.finetune_set.extend(a.finetune_sets.iter().cloned());
     if let Some(t) = &a.test_tasks {
         cfg.test_tasks = t.clone();
     }
+    experiment::validate(&cfg, &a.config.display().to_string())?;
     let out = a.out.clone().unwrap_or_else(|| Path::new(crate::rundir::RUNS).join(&cfg.name));
     snapshot_configs(&mut cfg, &out, !a.plan)?;
     if let Some(dir) = &a.pretrained {

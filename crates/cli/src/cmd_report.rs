@@ -94,7 +94,7 @@ pub fn report(dir: &Path) -> Result<Vec<String>> {
                 continue;
             }
             if references.is_empty() {
-                let r = paths[0].with_file_name("references.csv");
+                let r = paths[0].with_file_name(crate::rundir::REFERENCES);
                 if r.is_file() {
                     references = read_references(&r)?;
                 }

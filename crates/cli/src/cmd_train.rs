@@ -91,7 +91,7 @@ pub fn write_references(
         line.push(format!("{name} {:.2}", s.mean));
     }
     env.set_task(keep)?;
-    crate::atomic::write(&dir.join("references.csv"), text.as_bytes(), "run directory")?;
+    crate::atomic::write(&dir.join(crate::rundir::REFERENCES), text.as_bytes(), "run directory")?;
     eprintln!("references on the evaluation episodes: {}", line.join(", "));
     Ok(())
 }
@@ -140,7 +140,7 @@ pub fn run(a: Args) -> Result<()> {
     write_references(&dir, &mut env, &p.train_tasks, &r.cfg.eval)?;
     let state = p.fresh(&r, seed)?;
     let csv = CsvLog::create(&dir.join("train.csv"), &p.header)?;
-    eprintln!("run directory: {}", dir.display());
+    eprintln!("run directory: {} (seed {seed})", dir.display());
     go(&a, &r, &p, &dir, state, csv, None)
 }
 
@@ -309,7 +309,7 @@ fn go(
     let secs = start.elapsed().as_secs_f64();
     let steps = state.env_steps() - steps0;
     println!(
-        "{} {}, {} env steps, {} updates in {:.1} s: {:.0} env steps/s, {:.0} updates/s; eval return {:.2} +- {:.2}; run in {}",
+        "{} {}, {} env steps, {} updates in {:.1} s: {:.0} env steps/s, {:.0} updates/s; eval return {:.2} +- {:.2} {}; run in {}",
         last.episodes,
         p.unit,
         last.env_steps,
@@ -319,6 +319,7 @@ fn go(
         last.updates as f64 / secs,
         last.eval.mean,
         last.eval.ci95,
+        crate::training::yardsticks(dir, &dir.join("train.csv"), false),
         dir.display()
     );
     Ok(())

@@ -77,6 +77,26 @@ pub fn load(path: &Path) -> Result<ExperimentConfig> {
     Ok(c)
 }
 
+/// Resolve and validate every config the plan would run, before any run starts: the META and
+/// DR configs with `set` (pre-training) and with `set` + `finetune-set` (fine-tuning), and every
+/// test task against the agent count. A misspelled key or a task that does not exist fails here,
+/// naming the experiment file and the key, instead of after an hour of pre-training.
+pub fn validate(c: &ExperimentConfig, name: &str) -> Result<()> {
+    let finetune: Vec<String> = c.set.iter().chain(&c.finetune_set).cloned().collect();
+    for (m, cfg) in [("experiment.meta", &c.meta), ("experiment.dr", &c.dr)] {
+        let what = |e: anyhow::Error| Usage(format!("{name}: {m} = {}: {e:#}", cfg.display()));
+        let pre = crate::config::load(cfg, &c.set).map_err(what)?;
+        crate::config::load(cfg, &finetune).map_err(what)?.for_finetuning();
+        let n = pre.env.scenario.n_agents;
+        for &t in &c.test_tasks {
+            if let Err(e) = chrono_env::Task::from_index(n, t) {
+                return Err(Usage(format!("{name}: experiment.test-tasks: task {t}: {e}")).into());
+            }
+        }
+    }
+    Ok(())
+}
+
 /// One run of the plan.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Run {
@@ -283,20 +303,7 @@ mod shipped_configs {
             }
             experiments += 1;
             let c = load(path).unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
-            let finetune: Vec<String> = c.set.iter().chain(&c.finetune_set).cloned().collect();
-            for cfg in [&c.meta, &c.dr] {
-                let what = format!("{} via {}", cfg.display(), path.display());
-                let pre = config::load(cfg, &c.set).unwrap_or_else(|e| panic!("{what}: {e:#}"));
-                let ft = config::load(cfg, &finetune).unwrap_or_else(|e| panic!("{what} (fine-tuning): {e:#}"));
-                ft.for_finetuning();
-                let n = pre.env.scenario.n_agents;
-                for &t in &c.test_tasks {
-                    assert!(
-                        chrono_env::Task::from_index(n, t).is_ok(),
-                        "{what}: test task {t} does not exist for {n} agents"
-                    );
-                }
-            }
+            validate(&c, &path.display().to_string()).unwrap_or_else(|e| panic!("{e:#}"));
             assert!(!plan(&c, Path::new("out"), None).is_empty(), "{}", path.display());
         }
         assert!(experiments >= 10, "{experiments} experiment files");

@@ -13,6 +13,8 @@ use crate::usage::Usage;
 
 /// Default parent of run directories.
 pub const RUNS: &str = "runs";
+/// The reference policies' returns on a run's evaluation episodes, beside its CSV.
+pub const REFERENCES: &str = "references.csv";
 
 /// `YYYYmmddTHHMMSSZ` for a UNIX time (civil-from-days, H. Hinnant's algorithm).
 pub fn utc_stamp(secs: u64) -> String {

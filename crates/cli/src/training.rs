@@ -200,3 +200,29 @@ pub fn exit_stopped(sig: i32, command: &str, dir: &Path, done: u64, unit: &str, 
     );
     std::process::exit(signals::exit_code(sig))
 }
+
+/// What a finished run's last line sets its result against: the run's own first evaluation
+/// (for fine-tuning, the zero-shot return) and the scripted controller on the same evaluation
+/// episodes (`references.csv`), so a number is never printed without its yardstick.
+pub fn yardsticks(dir: &Path, csv: &Path, with_start: bool) -> String {
+    let first_mean = || -> Option<f64> {
+        let mut r = csv::Reader::from_path(csv).ok()?;
+        let col = r.headers().ok()?.iter().position(|h| h == "mean_return")?;
+        r.records().next()?.ok()?.get(col)?.parse().ok()
+    };
+    let reference = |name: &str| -> Option<f64> {
+        let mut r = csv::Reader::from_path(dir.join(crate::rundir::REFERENCES)).ok()?;
+        r.records().flatten().find(|rec| rec.get(0) == Some(name))?.get(1)?.parse().ok()
+    };
+    let mut parts = Vec::new();
+    if with_start {
+        if let Some(s) = first_mean() {
+            parts.push(format!("start {s:.2}"));
+        }
+    }
+    match reference("scripted") {
+        Some(s) => parts.push(format!("scripted controller {s:.2} on the same episodes")),
+        None => parts.push("no references.csv".into()),
+    }
+    format!("({})", parts.join("; "))
+}
