@@ -16,6 +16,8 @@ mod cmd_rollout;
 mod cmd_tasks;
 mod cmd_train;
 mod config;
+#[cfg(test)]
+mod documented_commands;
 mod experiment;
 mod progress;
 mod rundir;

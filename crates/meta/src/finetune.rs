@@ -2,8 +2,14 @@
 //! task every few episodes. It is single-task training ([`crate::train`]) started from the
 //! pre-trained weights with a fresh replay buffer. `[finetune]` may also give the learner its
 //! own learning rates, learning-rate decay, noise, warm-up and learned reward for fine-tuning
-//! only (issue 7:
-//! the pre-training values move a converged policy too far; docs/REPRODUCTION.md).
+//! only: the pre-training values move a converged policy too far (docs/experiments/
+//! which-finetuning-settings-adapt.md).
+//!
+//! Two fine-tunings are named here. [`FinetuneConfig::default`] is chrono's: slow actors, fast
+//! critics on the team reward, and an evaluation gate that keeps a policy only when it plays at
+//! least as well as the last one kept, chosen on a validation order of the training split
+//! (docs/RESULTS.md, "The default fine-tuning of `chrono eval`"). [`FinetuneConfig::paper`] is the
+//! paper's (section 4.3): the pre-training learner unchanged, no gate.
 
 use chrono_env::{Env, Task};
 use chrono_maddpg::{Maddpg, MaddpgConfig};
@@ -33,10 +39,12 @@ pub struct FinetuneConfig {
     /// Episodes between saved training states (`chrono eval --resume`); 0 = none but the first
     /// and the one written when stopped. Default 100.
     pub checkpoint_every: u64,
-    /// Fine-tuning only: the actors' learning rate (else `maddpg.actor-lr`).
+    /// Fine-tuning only: the actors' learning rate (unset: `maddpg.actor-lr`). Default
+    /// [`DEFAULT_ACTOR_LR`].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub actor_lr: Option<f64>,
-    /// Fine-tuning only: the critics' learning rate (else `maddpg.critic-lr`).
+    /// Fine-tuning only: the critics' learning rate (unset: `maddpg.critic-lr`). Default
+    /// [`DEFAULT_CRITIC_LR`].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub critic_lr: Option<f64>,
     /// Fine-tuning only: `schedule.lr-decay`, env steps of linear learning-rate decay.
@@ -55,18 +63,46 @@ pub struct FinetuneConfig {
     /// Fine-tuning only: `schedule.actor-delay`, env steps of critic-only warm-up.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub actor_delay: Option<u64>,
-    /// Fine-tuning only: `schedule.reward`, what the critics learn (`own` or `team`).
+    /// Fine-tuning only: `schedule.reward`, what the critics learn (`own` or `team`). Default
+    /// `team`: the return the evaluation scores.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reward: Option<LearnReward>,
     /// Evaluation-gated updates ([`crate::gate`]): training episodes between two gates, 0 = no
-    /// gate (the default). A gate's comparison episodes count in `episodes`.
+    /// gate. Default [`DEFAULT_GATE_EVERY`]. A gate's comparison episodes count in `episodes`.
     pub gate_every: u64,
     /// Episodes each of the two policies plays per gate (on the same resets). Default 5.
     pub gate_episodes: u64,
 }
 
+/// The actors' fine-tuning learning rate of chrono's fine-tuning (Adam): 1,000x slower than
+/// pre-training's 1e-2, so the pre-trained policy moves only where the gate confirms it helps.
+/// Chosen on validation order 3 (docs/RESULTS.md).
+pub const DEFAULT_ACTOR_LR: f64 = 1e-5;
+/// The critics' fine-tuning learning rate (Adam): faster than the actors' by orders of magnitude,
+/// the two-timescale condition (docs/experiments/which-finetuning-settings-adapt.md).
+pub const DEFAULT_CRITIC_LR: f64 = 3e-3;
+/// Training episodes between two evaluation gates (docs/experiments/
+/// can-a-pd-or-scripted-prior-help-finetuning.md: 40 with 5 + 5 comparison episodes kept the most
+/// of META's gain per comparison episode on the validation order).
+pub const DEFAULT_GATE_EVERY: u64 = 40;
+
 impl Default for FinetuneConfig {
+    /// chrono's fine-tuning (see the module documentation).
     fn default() -> Self {
+        FinetuneConfig {
+            actor_lr: Some(DEFAULT_ACTOR_LR),
+            critic_lr: Some(DEFAULT_CRITIC_LR),
+            reward: Some(LearnReward::Team),
+            gate_every: DEFAULT_GATE_EVERY,
+            ..FinetuneConfig::paper()
+        }
+    }
+}
+
+impl FinetuneConfig {
+    /// The paper's fine-tuning (section 4.3): 400 episodes, an evaluation every 5, the
+    /// pre-training learner's rates and reward, no gate.
+    pub fn paper() -> Self {
         FinetuneConfig {
             episodes: 400,
             eval_every: 5,
@@ -85,9 +121,7 @@ impl Default for FinetuneConfig {
             gate_episodes: GateConfig::default().episodes,
         }
     }
-}
 
-impl FinetuneConfig {
     /// Check the values.
     pub fn validate(&self) -> Result<()> {
         check(self.episodes >= 1, "finetune.episodes", self.episodes, "must be at least 1")?;
@@ -210,7 +244,7 @@ mod tests {
             lr_decay: Some(10_000),
             noise_std: Some(0.05),
             reward: Some(LearnReward::Team),
-            ..Default::default()
+            ..FinetuneConfig::paper()
         };
         cfg.validate().unwrap();
         let (mut m, mut s) = (MaddpgConfig::default(), Schedule::default());
@@ -223,8 +257,12 @@ mod tests {
         cfg.apply(&mut m, &mut s);
         assert_eq!((m, s), (m1, s1));
         let (mut m, mut s) = (MaddpgConfig::default(), Schedule::default());
-        FinetuneConfig::default().apply(&mut m, &mut s);
+        FinetuneConfig::paper().apply(&mut m, &mut s);
         assert_eq!((m, s), (MaddpgConfig::default(), Schedule::default()), "no overrides, no change");
+        let (mut m, mut s) = (MaddpgConfig::default(), Schedule::default());
+        FinetuneConfig::default().apply(&mut m, &mut s);
+        assert_eq!((m.actor_lr, m.critic_lr, s.reward), (DEFAULT_ACTOR_LR, DEFAULT_CRITIC_LR, LearnReward::Team));
+        assert_eq!(FinetuneConfig::default().gate().every, DEFAULT_GATE_EVERY);
     }
 
     #[test]
