@@ -230,6 +230,32 @@ fn bad_experiment_input() {
     assert_eq!(o.status.code(), Some(2), "not an experiment directory");
 }
 
+/// A misspelled key or a task that does not exist, given on the command line or in the file, is
+/// refused when the plan is made: exit 2, the key named, nothing written.
+#[test]
+fn bad_overrides_are_refused_before_any_run() {
+    let d = setup("badset");
+    let out = d.join("out");
+    for (args, key) in [
+        (vec!["--set", "env.betta=3"], "betta"),
+        (vec!["--finetune-set", "finetune.actor-lr=-1"], "finetune.actor-lr"),
+        (vec!["--test-tasks", "9"], "task 9"),
+    ] {
+        let mut a = vec!["experiment", "--config", s(&d.join("tiny.toml")), "--out", s(&out)];
+        a.extend(args);
+        let o = chrono(&a);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(key), "{key}: {err}");
+        assert!(!out.exists(), "{key}: the experiment directory was created");
+    }
+    // A good --set reaches every run of the plan, pre-training and fine-tuning alike.
+    let o = chrono(&["experiment", "--config", s(&d.join("tiny.toml")), "--set", "env.beta=2", "--plan", "--out", s(&out)]);
+    let plan = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(plan.lines().count() > 4 && plan.lines().all(|l| l.contains("--set env.beta=2")), "{plan}");
+}
+
 #[test]
 fn shipped_experiment_plans() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");

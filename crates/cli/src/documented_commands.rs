@@ -11,7 +11,8 @@ use crate::Cli;
 const DOCS: &[&str] = &["README.md", "docs/RESULTS.md"];
 
 /// The `chrono` invocations of a markdown text: lines of code blocks and inline code spans that
-/// start with `chrono`, `target/release/chrono` or `cargo run --release -p chrono-cli --`,
+/// start with `chrono`, `target/release/chrono` or `cargo run --release -p chrono-cli --` (inline
+/// spans only when they carry a flag),
 /// with `\` continuations joined, `# comments` dropped and `&&` chains split.
 fn commands(text: &str) -> Vec<String> {
     let mut lines = Vec::new();
@@ -32,7 +33,8 @@ fn commands(text: &str) -> Vec<String> {
             lines.push(format!("{pending}{line}"));
             pending.clear();
         } else {
-            lines.extend(raw.split('`').skip(1).step_by(2).map(str::to_string));
+            // An inline span with a flag is a command; one without (`chrono eval`) names one.
+            lines.extend(raw.split('`').skip(1).step_by(2).filter(|c| c.contains(" --")).map(str::to_string));
         }
     }
     let prefixes = ["cargo run --release -p chrono-cli -- ", "target/release/chrono ", "chrono "];
@@ -41,7 +43,8 @@ fn commands(text: &str) -> Vec<String> {
         .flat_map(|l| l.split("&&"))
         .filter_map(|part| {
             let part = part.trim();
-            prefixes.iter().find_map(|p| part.strip_prefix(p)).map(str::to_string)
+            let rest = prefixes.iter().find_map(|p| part.strip_prefix(p))?;
+            Some(rest.split_whitespace().collect::<Vec<_>>().join(" "))
         })
         .collect()
 }
@@ -68,6 +71,6 @@ fn every_documented_command_parses_and_names_files_that_exist() {
 
 #[test]
 fn commands_are_extracted_from_blocks_and_spans() {
-    let md = "run `chrono tasks` then\n```sh\nchrono train --config a.toml \\\n   --seed 2 # note\ncargo run --release -p chrono-cli -- tasks && target/release/chrono eval --task 5\n```\n";
-    assert_eq!(commands(md), ["tasks", "train --config a.toml --seed 2", "tasks", "eval --task 5"]);
+    let md = "run `chrono eval` or `chrono tasks --help` then\n```sh\nchrono train --config a.toml \\\n   --seed 2 # note\ncargo run --release -p chrono-cli -- tasks && target/release/chrono eval --task 5\n```\n";
+    assert_eq!(commands(md), ["tasks --help", "train --config a.toml --seed 2", "tasks", "eval --task 5"]);
 }
