@@ -236,12 +236,13 @@ fn bad_experiment_input() {
 fn bad_overrides_are_refused_before_any_run() {
     let d = setup("badset");
     let out = d.join("out");
+    let tiny = d.join("tiny.toml");
     for (args, key) in [
         (vec!["--set", "env.betta=3"], "betta"),
         (vec!["--finetune-set", "finetune.actor-lr=-1"], "finetune.actor-lr"),
         (vec!["--test-tasks", "9"], "task 9"),
     ] {
-        let mut a = vec!["experiment", "--config", s(&d.join("tiny.toml")), "--out", s(&out)];
+        let mut a = vec!["experiment", "--config", s(&tiny), "--out", s(&out)];
         a.extend(args);
         let o = chrono(&a);
         let err = String::from_utf8_lossy(&o.stderr);
@@ -250,7 +251,7 @@ fn bad_overrides_are_refused_before_any_run() {
         assert!(!out.exists(), "{key}: the experiment directory was created");
     }
     // A good --set reaches every run of the plan, pre-training and fine-tuning alike.
-    let o = chrono(&["experiment", "--config", s(&d.join("tiny.toml")), "--set", "env.beta=2", "--plan", "--out", s(&out)]);
+    let o = chrono(&["experiment", "--config", s(&tiny), "--set", "env.beta=2", "--plan", "--out", s(&out)]);
     let plan = String::from_utf8_lossy(&o.stdout).to_string();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(plan.lines().count() > 4 && plan.lines().all(|l| l.contains("--set env.beta=2")), "{plan}");
@@ -258,7 +259,8 @@ fn bad_overrides_are_refused_before_any_run() {
 
 #[test]
 fn shipped_experiment_plans() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    let top = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let (root, experiments) = (top.join("configs"), top.join("experiments"));
     let plan = chrono(&["experiment", "--config", s(&root.join("paper.toml")), "--plan", "--out", "/nonexistent/p"]);
     let text = String::from_utf8(plan.stdout).unwrap();
     assert_eq!(text.lines().count(), 40, "10 pre-trainings + 30 fine-tunings:\n{text}");
@@ -266,7 +268,7 @@ fn shipped_experiment_plans() {
         let o = chrono(&[
             "experiment",
             "--config",
-            s(&root.join(format!("paper-beta{b}.toml"))),
+            s(&experiments.join(format!("paper-beta{b}.toml"))),
             "--plan",
             "--out",
             "/nonexistent/p",
@@ -276,7 +278,7 @@ fn shipped_experiment_plans() {
     }
     // Every shipped experiment file plans (the plus variants, N = 4, ...).
     let mut n = 0;
-    for e in std::fs::read_dir(&root).unwrap() {
+    for e in std::fs::read_dir(&root).unwrap().chain(std::fs::read_dir(&experiments).unwrap()) {
         let p = e.unwrap().path();
         if std::fs::read_to_string(&p).is_ok_and(|t| t.contains("[experiment]")) {
             let o = chrono(&["experiment", "--config", s(&p), "--plan", "--out", "/nonexistent/p"]);

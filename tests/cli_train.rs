@@ -217,7 +217,8 @@ fn pretrain_then_eval_end_to_end() {
     w(&["eval", "--task", "4", "--checkpoint", ck_s, "--episodes", "2", "--set", a, "--set", r, "--out", ft_s]);
     let run_cfg: toml::Table = std::fs::read_to_string(ft.join("config.toml")).unwrap().parse().unwrap();
     assert_eq!(run_cfg["maddpg"]["actor-lr"].as_float(), Some(1e-4), "{run_cfg}");
-    assert_eq!(run_cfg["maddpg"]["critic-lr"].as_float(), Some(1e-2), "{run_cfg}");
+    // The critic rate not given: the default fine-tuning's (chrono_meta::finetune::DEFAULT_CRITIC_LR).
+    assert_eq!(run_cfg["maddpg"]["critic-lr"].as_float(), Some(3e-3), "{run_cfg}");
     assert_eq!(run_cfg["schedule"]["reward"].as_str(), Some("team"), "{run_cfg}");
     let o = run_in(&work, &["eval", "--task", "4", "--checkpoint", ck_s, "--set", "finetune.critic-lr=-1"]);
     assert_eq!(o.status.code(), Some(2));
