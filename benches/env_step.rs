@@ -15,8 +15,8 @@ fn actions(len: usize, seed: u64) -> Vec<f32> {
 
 fn single(c: &mut Criterion) {
     let mut g = c.benchmark_group("env_single");
-    // The paper's observation, and N = 3 with the order inferred from rewards (issue 7's
-    // `env.context = "inferred"`), to price the inference.
+    // The paper's observation, and N = 3 with the order inferred from rewards
+    // (`env.context = "inferred"`), to price the inference.
     for (n, context, name) in [
         (3usize, OrderContext::None, "agents"),
         (8, OrderContext::None, "agents"),

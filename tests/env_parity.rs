@@ -1,7 +1,8 @@
 //! Parity of chrono's physics, observation and reward with two independent computations:
 //! - `tests/data/mpe_core_task4.csv`: trajectories of the original OpenAI multiagent-particle-envs
 //!   `core.py` (float64; see tests/data/README.md);
-//! - `tests/reference/scenario_cases.csv`: a separate numpy implementation of the spec
+//! - `tests/reference/scenario_cases.csv`: a separate numpy implementation of the scenario,
+//!   written from its description and the paper without reading the Rust code
 //!   (`tests/reference/scenario_reference.py`, which regenerates the file byte for byte).
 //! Failures name the case or episode, step, agent and field.
 

@@ -243,7 +243,7 @@ fn meta_with_matd3_stopped_and_resumed_equals_uninterrupted() {
 #[test]
 fn fine_tuning_stopped_and_resumed_equals_uninterrupted() {
     fine_tune_stop_resume("ft", &[]);
-    // chrono's fine-tuning (issue 7): its own rates, a decaying rate and the team reward.
+    // Fine-tuning with its own settings: its own rates, a decaying rate and the team reward.
     let plus = ["finetune.actor-lr=1e-4", "finetune.critic-lr=3e-3", "finetune.reward=team", "finetune.lr-decay=150"];
     fine_tune_stop_resume("ftp", &plus);
     let csv = |tag: &str| without_wall(&tmp_path(tag).join("eval-task5.csv"));

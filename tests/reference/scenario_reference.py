@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Independent numpy reference for chrono's particle world and chronological scenario.
 
-Written from the project spec (issue 2) and the paper (sections 3.1-3.2, 4.1) only,
+Written from a description of the scenario and the paper (sections 3.1-3.2, 4.1) only,
 WITHOUT reading the Rust code, so that the Rust env and this file are two independent
 implementations that must agree. All arithmetic is IEEE float64.
 

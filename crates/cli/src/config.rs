@@ -50,12 +50,13 @@ pub struct EnvSection {
     /// Steps per episode. Default 25.
     pub episode_len: usize,
     /// What the observation says about the order: "none" (the paper's), "inferred" (the
-    /// precedent inferred from the episode's rewards, issue 7) or "oracle" (the true one, an
-    /// upper bound). Default "none"; not written when "none", so earlier run files stay as they were.
+    /// precedent inferred from the episode's rewards) or "oracle" (the true one, an
+    /// upper bound). Default "none"; not written when "none", so a run file of the paper's
+    /// observation does not mention it.
     #[serde(skip_serializing_if = "is_none_context")]
     pub context: String,
-    /// Append the direction to the agent's own landmark, sharp at the landmark (issue 7,
-    /// session 4). Default false; not written when false.
+    /// Append the direction to the agent's own landmark, sharp at the landmark, so an actor
+    /// can come to rest on it precisely. Default false; not written when false.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub goal_direction: bool,
 }

@@ -182,7 +182,7 @@ pub fn shard(arg: Option<&str>) -> Result<Option<(u64, u64)>> {
     }
     let var = |k: &str| std::env::var(k).ok();
     if let (Some(i), Some(n)) = (var("SLURM_ARRAY_TASK_ID"), var("SLURM_ARRAY_TASK_COUNT")) {
-        // Slurm arrays may start at any index; `--array=0-N` is what docs/slurm.sh uses.
+        // Slurm arrays may start at any index; `--array=0-N` is what scripts/slurm_array.sh uses.
         let min: u64 = var("SLURM_ARRAY_TASK_MIN").and_then(|m| m.parse().ok()).unwrap_or(0);
         let i: u64 = i.parse().map_err(|_| Usage(format!("SLURM_ARRAY_TASK_ID={i}: not a number")))?;
         return parse("SLURM_ARRAY_TASK_ID/COUNT", &(i - min.min(i)).to_string(), &n).map(Some);

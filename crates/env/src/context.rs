@@ -1,5 +1,5 @@
 //! Task inference: what each agent can know about the order from what it observes, appended to
-//! its observation (issue 7, beyond the paper: the paper's agents see no order information).
+//! its observation (beyond the paper: the paper's agents see no order information).
 //!
 //! The order is not in the observation, but it shows in the rewards. Agent `i`'s reward is
 //! `R_i = -d_i - c_i - beta max(0, d_p - d_i)` (paper eq. 2-5), and agent `i` observes every

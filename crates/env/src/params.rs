@@ -4,7 +4,7 @@
 //! `multiagent/environment.py`, commit 83ba4d1) and of the paper (section 4.1: agent radius 0.15).
 //! Everything is `f64`: the reference is float64 numpy, and f64 lets chrono match it to ~1e-15.
 
-/// Largest team the fixed-size state arrays hold (the issue allows 2..=8 agents).
+/// Largest team the fixed-size state arrays hold (chrono supports teams of 2..=8 agents).
 pub const MAX_AGENTS: usize = 8;
 /// Smallest team: with one agent there is no order and no collision.
 pub const MIN_AGENTS: usize = 2;

@@ -50,19 +50,20 @@ pub struct ScenarioParams {
     pub min_landmark_separation: f64,
     /// Steps per episode (truncation), >= 1.
     pub episode_len: usize,
-    /// What the observation says about the order (issue 7's task inference). Default none: the
+    /// What the observation says about the order (task inference, crate::context). Default none: the
     /// paper's observation.
     pub context: OrderContext,
     /// Append the direction to the agent's own landmark, `r / (|r| + GOAL_DIRECTION_SCALE)`, to
     /// its observation (after the context's features): a feature that changes sign sharply at
-    /// the landmark, so an actor can come to rest on it precisely (issue 7, session 4). Default
-    /// false: the paper's observation.
+    /// the landmark, so an actor can come to rest on it precisely. Default false: the
+    /// paper's observation.
     pub goal_direction: bool,
 }
 
 /// Softening of the goal-direction feature, m: below this distance it is linear in the offset
 /// (slope 1 / 0.01 m), above it a unit vector. A tenth of the 5 cm a MADDPG actor was measured
-/// to rest short of its landmark (docs/REPRODUCTION.md, "What the gap ... is made of").
+/// to rest short of its landmark (docs/experiments/what-limits-meta-at-beta-1.md, "What the gap to the scripted
+/// controller is made of").
 pub const GOAL_DIRECTION_SCALE: f64 = 0.01;
 
 /// Extra observation floats per agent with `goal_direction`: the softened direction's x and y.

@@ -29,7 +29,8 @@ pub struct MaddpgConfig {
     /// (openai/maddpg `polyak = 1 - 1e-2`).
     pub tau: f64,
     /// Transitions per gradient update (sampled uniformly with replacement). Default 256
-    /// (openai/maddpg uses 1024; 256 is the issue's default).
+    /// (openai/maddpg uses 1024; 256 learns within the seeds' noise of the
+    /// other schedules measured, docs/implementation-details.md, "Update schedule").
     #[serde(alias = "batch_size")]
     pub batch_size: usize,
     /// Gradient clipping: each parameter tensor of each agent is rescaled to at most this L2
@@ -71,13 +72,13 @@ pub struct MaddpgConfig {
     pub policy_delay: u64,
     /// A fixed term added to every actor's pre-activation output: `"none"` (MADDPG's actor, the
     /// default) or `"pd"` (a residual on a PD law towards the agent's own landmark, with the
-    /// scripted controller's gains; issue 7, session 6; see [`ActorPrior`]).
+    /// scripted controller's gains; see [`ActorPrior`]).
     pub actor_prior: ActorPrior,
     /// How the actors' output layer starts: `"uniform"` (PyTorch's `nn.Linear` default, like
     /// every other layer; the default) or `"zero"` (weights and biases 0, so every actor starts
     /// as exactly `tanh(prior)`: with `actor-prior = "scripted"` the scripted controller).
     /// Only the initial weights change; the draws are the same, so every other tensor is the
-    /// `uniform` init float for float (issue 7, session 7).
+    /// `uniform` init float for float.
     pub actor_output_init: ActorOutputInit,
 }
 

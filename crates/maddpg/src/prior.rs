@@ -1,18 +1,19 @@
 //! `ActorPrior`: an optional fixed (not learned) term added to every actor's pre-activation
 //! output, `mu_i(o_i) = tanh(MLP_i(o_i) + prior_i(o_i))`.
 //!
-//! Why (issue 7, session 6): a plain MADDPG actor comes to rest 3-6 cm short of its landmark,
-//! because its critic does not resolve the +0.009 of return that the last few centimetres are
-//! worth (docs/REPRODUCTION.md, "What the gap to the scripted controller is made of"). With the
-//! `pd` prior the actor's output is a residual on a PD law towards the agent's own landmark,
-//! `KP * r_i - KD * v_i` (the scripted controller's gains): resting off the landmark then needs
-//! the MLP to cancel a non-zero term, and the place the actor rests without any push is the
-//! landmark itself. Measured (10 seeds, beta 1): the learned MLP does cancel it, and the agents
+//! Why: a plain MADDPG actor comes to rest 3-6 cm short of its landmark, because its critic does
+//! not resolve the +0.009 of return that the last few centimetres are worth
+//! (docs/experiments/what-limits-meta-at-beta-1.md, "What the gap to the scripted controller is
+//! made of"). With the `pd` prior the actor's output is a residual on a PD law towards the agent's
+//! own landmark, `KP * r_i - KD * v_i` (the scripted controller's gains): resting off the landmark
+//! then needs the MLP to cancel a non-zero term, and the place the actor rests without any push is
+//! the landmark itself. Measured (10 seeds, beta 1): the learned MLP does cancel it, and the agents
 //! still rest 3-5 cm short; what the prior buys is a better policy at the paper's budget, not
-//! precision (docs/REPRODUCTION.md, "A PD output prior (session 6)"). Residual policies on a hand-written controller: Silver et al. 2018
-//! ("Residual Policy Learning"), Johannink et al. 2019 ("Residual Reinforcement Learning for
-//! Robot Control"). The prior has no parameters, so the parameter layout, Adam, Reptile and
-//! the checkpoints' tensors are unchanged; the checkpoint header records it.
+//! precision (docs/experiments/can-a-pd-or-scripted-prior-help-finetuning.md, "A PD output prior").
+//! Residual policies on a hand-written controller: Silver et al. 2018 ("Residual Policy Learning"),
+//! Johannink et al. 2019 ("Residual Reinforcement Learning for Robot Control"). The prior has no
+//! parameters, so the parameter layout, Adam, Reptile and the checkpoints' tensors are unchanged;
+//! the checkpoint header records it.
 
 use chrono_env::scenario::{own_landmark_obs, VELOCITY_OBS};
 use chrono_env::scripted::{context_wait_distance, unclipped_action, ScriptedGains, DEFAULT_KD, DEFAULT_KP};
@@ -42,13 +43,13 @@ pub enum ActorPrior {
     /// observation's order context. It needs that context (`env.context = "inferred"` or
     /// `"oracle"`), and holds back whatever beta is. With a zero output layer
     /// (`maddpg.actor-output-init = "zero"`) the actor starts as that controller, up to tanh
-    /// instead of clipping (issue 7, session 7).
+    /// instead of clipping.
     Scripted,
     /// `tanh(MLP_i(o_i) + atanh(clip(s_i(o_i), -EXACT_LIMIT, EXACT_LIMIT)))`: the same law, put
     /// through the inverse of the actor's tanh after the scripted controller's own clipping, so
     /// that with a zero output layer the actor's action is the controller's (to within 1e-3),
     /// where `scripted` gives `tanh(s_i)`, softer than clipping between |s| = 0.2 and 3 (measured at
-    /// epoch 0, beta 3, training orders: 0.7 of team return at N = 3, 0.9 at N = 4; session 7).
+    /// epoch 0, beta 3, training orders: 0.7 of team return at N = 3, 0.9 at N = 4).
     ScriptedExact,
 }
 

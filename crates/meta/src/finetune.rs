@@ -2,8 +2,8 @@
 //! task every few episodes. It is single-task training ([`crate::train`]) started from the
 //! pre-trained weights with a fresh replay buffer. `[finetune]` may also give the learner its
 //! own learning rates, learning-rate decay, noise, warm-up and learned reward for fine-tuning
-//! only: the pre-training values move a converged policy too far (docs/experiments/
-//! which-finetuning-settings-adapt.md).
+//! only: the pre-training values move a converged policy too far
+//! (docs/experiments/which-finetuning-settings-adapt.md).
 //!
 //! Two fine-tunings are named here. [`FinetuneConfig::default`] is chrono's: slow actors, fast
 //! critics on the team reward, and an evaluation gate that keeps a policy only when it plays at

@@ -1,8 +1,9 @@
 //! Evaluation-gated fine-tuning: a policy-improvement step accepted only when it improves.
 //!
-//! Why (issue 7, session 7): MADDPG's updates drift away from a good controller: fine-tuning
+//! Why: MADDPG's updates drift away from a good controller: fine-tuning
 //! RANDOM, whose actors start on the scripted prior, lost 1.8-4.0 on each test order of N = 3
-//! and N = 4 (docs/REPRODUCTION.md, session 7), because a critic does not resolve the small differences in
+//! and N = 4 (docs/experiments/can-a-pd-or-scripted-prior-help-finetuning.md, "A scripted
+//! residual and gated fine-tuning"), because a critic does not resolve the small differences in
 //! return near a good policy. A gate bounds that loss with
 //! the task's own experience: every `gate-every` training episodes the current actors (the
 //! candidate) and the last accepted ones (the incumbent) each play `gate-episodes`

@@ -379,7 +379,8 @@ pub fn render_table(t: &TaskTable, spec: &TableSpec) -> Result<String> {
     Ok(s)
 }
 
-/// How fine-tuning moved a method away from its own starting point (issue 7's measures).
+/// How fine-tuning moved a method away from its own starting point: its gain, its dip and how
+/// many seeds went up (docs/experiments/which-finetuning-settings-adapt.md defines them).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Adaptation {
     /// Method name.
