@@ -5,7 +5,11 @@ the landmarks, order penalty, collisions; and report how far agents end from the
     scripts/decompose_return.py BETA ORDER TRACE.csv [TRACE.csv ...]
     e.g. scripts/decompose_return.py 1 2,0,1 t.csv   (ORDER as `chrono tasks` prints it)
 
-Dev-only (standard library); the numbers it splits are the env's own rewards from the trace.
+The return is the sum of the trace's own rewards; the distance and order terms are recomputed
+from the trace's positions, and the collision term is what remains, so with a correct split it
+is a whole number of collisions per agent and step. Standard library only. Cited by the studies
+of docs/experiments/ that split a return (what-limits-meta-at-beta-1.md and others) and
+exercised by tests/scripts.rs.
 """
 import csv
 import math

@@ -1,10 +1,16 @@
 #!/usr/bin/env bash
 # Single-task learner variants from random weights on one order (a training order, never a test
 # task): return at 400 episodes (the fine-tuning budget) and the mean of the last 4 evaluation
-# rows, per seed. Two runs at a time.
+# rows, per seed. Two runs at a time, each `chrono train --config configs/maddpg.toml` with the
+# variant's overrides.
 #
-#   scripts/learner_ablate.sh TASK BETA EPISODES OUT VARIANT...     (SEEDS="1 2" by default)
+#   scripts/learner_variants.sh TASK BETA EPISODES OUT VARIANT...     (SEEDS="1 2" by default)
 #   VARIANT = name=key=value,key=value   (any `chrono train --set` keys; "base" = none)
+#   e.g. SEEDS="1 2 3" scripts/learner_variants.sh 3 3.0 2000 runs/learners base \
+#          matd3=maddpg.twin-critics=true,maddpg.target-noise=0.2,maddpg.policy-delay=2,maddpg.tau=0.001
+#   CHRONO=path/to/chrono overrides the binary (default target/release/chrono).
+#
+# Cited by docs/experiments/single-task-learners.md.
 set -euo pipefail
 bin=${CHRONO:-target/release/chrono}
 task=$1 beta=$2 eps=$3 out=$4

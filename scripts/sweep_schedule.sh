@@ -2,7 +2,7 @@
 # How the default update schedule was chosen (docs/implementation-details.md): MADDPG from random
 # weights on task 4 for the paper's fine-tuning budget (400 episodes = 10,000 steps), 3 seeds per
 # setting, beta = 1. Prints setting, seed, final eval return, updates, wall seconds.
-# Usage: scripts/sweep_schedule.sh [OUT_DIR]   (needs target/release/chrono)
+# Usage: scripts/sweep_schedule.sh [OUT_DIR]   (needs target/release/chrono; default OUT_DIR runs/sweep-schedule)
 set -euo pipefail
 out=${1:-runs/sweep-schedule}
 mkdir -p "$out"
