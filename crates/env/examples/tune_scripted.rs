@@ -1,6 +1,10 @@
 //! How the scripted controller's default gains were chosen: a grid search on training task 0,
 //! reset seeds 10_000..10_200 (never the evaluation seeds), for beta = 1 and beta = 2.
-//! `cargo run --release -p chrono-env --example tune_scripted`
+//!
+//!   cargo run --release -p chrono-env --example tune_scripted
+//!
+//! Prints the best gains per beta beside the defaults' score; the result and its use are in
+//! docs/implementation-details.md (the scripted controller).
 use chrono_env::scripted::ScriptedGains;
 use chrono_env::{EnvConfig, Rollout, ScenarioParams, ScriptedPolicy, Task};
 use rand::SeedableRng;

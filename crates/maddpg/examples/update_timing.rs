@@ -5,7 +5,8 @@
 //!  --example update_timing -- [obs_dim] [batch...]`
 //!
 //! `MATD3=1` times the MATD3 learner of configs/matd3.toml instead (twin critics, target noise
-//! 0.2, policy delay 2).
+//! 0.2, policy delay 2); `WARMUP=K` sets the untimed updates before timing (default 10). Its
+//! numbers are in docs/performance.md and docs/maddpg-notes.md.
 
 use std::time::Instant;
 

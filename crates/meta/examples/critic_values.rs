@@ -1,27 +1,45 @@
-//! Dev probe: does a checkpoint's critic know that an agent resting short of its landmark should
-//! move onto it? Plays the deterministic policy on the evaluation episodes to the last step, then
-//! for every agent compares `Q_i(s, mu(s) + delta u_i)` with `Q_i(s, mu(s))`, `u_i` the unit
-//! vector to its landmark, and prints the mean difference per delta (and the resting distance).
-//! probe_critic CKPT TASK BETA
+//! Does a checkpoint's critic know that an agent resting short of its landmark should move onto
+//! it? Plays the deterministic policy on the evaluation episodes to the last step, then for every
+//! agent compares `Q_i(s, mu(s) + delta u_i)` with `Q_i(s, mu(s))`, `u_i` the unit vector to its
+//! landmark, and prints the mean difference per delta (and the resting distance), beside the same
+//! difference measured by playing the perturbed action out (40 steps, gamma 0.95). N = 3 agents,
+//! the paper's observation, the default MADDPG sizes.
+//!
+//!   cargo run --release -p chrono-meta --example critic_values -- CKPT TASK BETA
+//!
+//! Used in docs/experiments/what-limits-meta-at-beta-1.md, "What the gap to the scripted
+//! controller is made of".
 use chrono_env::{EnvConfig, Rollout, Task};
 use chrono_maddpg::{Batch, Maddpg, MaddpgConfig};
 use chrono_meta::EvalConfig;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+const USAGE: &str = "usage: critic_values CKPT TASK BETA (3 agents, the paper's observation, default MADDPG sizes)";
+
+/// Argument `i`, named `name` in the usage line; a value that does not parse is a usage error.
+fn arg<T: std::str::FromStr>(a: &[String], i: usize, name: &str) -> T {
+    a[i].parse().unwrap_or_else(|_| fail(2, &format!("{name} {:?}: not a valid value\n{USAGE}", a[i])))
+}
+
+fn fail(code: i32, msg: &str) -> ! {
+    eprintln!("critic_values: {msg}");
+    std::process::exit(code)
+}
+
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     if a.len() != 4 {
-        eprintln!("usage: probe_critic CKPT TASK BETA (a dev probe: 3 agents, the paper's observation)");
-        std::process::exit(2);
+        fail(2, USAGE);
     }
     let mut ec = EnvConfig::default();
-    ec.scenario.beta = a[3].parse().unwrap();
+    ec.scenario.beta = arg(&a, 3, "BETA");
     let n = ec.scenario.n_agents;
-    let task = Task::from_index(n, a[2].parse().unwrap()).unwrap();
-    let mut env = ec.init(task).unwrap();
+    let t: usize = arg(&a, 2, "TASK");
+    let task = Task::from_index(n, t).unwrap_or_else(|e| fail(2, &format!("TASK {t}: {e}")));
+    let mut env = ec.init(task).unwrap_or_else(|e| fail(2, &format!("BETA {}: {e}", a[3])));
     let d = env.obs_dim();
-    let m = Maddpg::load(&MaddpgConfig::default(), &a[1], n, d).unwrap();
+    let m = Maddpg::load(&MaddpgConfig::default(), &a[1], n, d).unwrap_or_else(|e| fail(1, &format!("CKPT {}: {e}", a[1])));
     let mut pol = m.actor_snapshot();
     let cfg = EvalConfig::default();
     let mut ro = Rollout::new(&env);

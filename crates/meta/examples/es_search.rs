@@ -1,6 +1,14 @@
-//! Dev probe: evolution-strategies fine-tuning of a checkpoint's actors on the team return
-//! (antithetic pairs on common episodes), within an episode budget.
-//! probe_es CKPT TASK BETA EPISODES PAIRS SIGMA LR SEED
+//! Evolution-strategies search on a checkpoint's actors: is there a direction near the pre-trained
+//! weights that raises the team return itself, without a critic? Antithetic pairs of Gaussian
+//! perturbations (scale SIGMA) of the actor parameters play common episodes; their return
+//! differences estimate the gradient, and Adam (rate LR) ascends it, within a budget of EPISODES
+//! training episodes. Prints the evaluation return (the 100 fixed evaluation episodes of
+//! `[eval]`) at the start and at every quarter of the budget. N = 3 agents, the paper's
+//! observation, the default MADDPG sizes; the critics are untouched.
+//!
+//!   cargo run --release -p chrono-meta --example es_search -- CKPT TASK BETA EPISODES PAIRS SIGMA LR SEED
+//!
+//! Used in docs/experiments/what-limits-meta-at-beta-1.md, "No improvement near theta".
 use chrono_env::{EnvConfig, Rollout, Task};
 use chrono_maddpg::{Maddpg, MaddpgConfig};
 use chrono_meta::{evaluate, EvalConfig};
@@ -13,27 +21,41 @@ fn normal(rng: &mut ChaCha8Rng) -> f32 {
     ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
 }
 
+const USAGE: &str = "usage: es_search CKPT TASK BETA EPISODES PAIRS SIGMA LR SEED \
+(3 agents, the paper's observation, default MADDPG sizes)";
+
+/// Argument `i`, named `name` in the usage line; a value that does not parse is a usage error.
+fn arg<T: std::str::FromStr>(a: &[String], i: usize, name: &str) -> T {
+    a[i].parse().unwrap_or_else(|_| fail(2, &format!("{name} {:?}: not a valid value\n{USAGE}", a[i])))
+}
+
+fn fail(code: i32, msg: &str) -> ! {
+    eprintln!("es_search: {msg}");
+    std::process::exit(code)
+}
+
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     if a.len() != 9 {
-        eprintln!(
-            "usage: probe_es CKPT TASK BETA EPISODES PAIRS SIGMA LR SEED (a dev probe: 3 agents, default MADDPG sizes)"
-        );
-        std::process::exit(2);
+        fail(2, USAGE);
     }
     let path = &a[1];
-    let task: usize = a[2].parse().unwrap();
-    let beta: f64 = a[3].parse().unwrap();
-    let episodes: usize = a[4].parse().unwrap();
-    let pairs: usize = a[5].parse().unwrap();
-    let sigma: f32 = a[6].parse().unwrap();
-    let lr: f32 = a[7].parse().unwrap();
-    let seed: u64 = a[8].parse().unwrap();
+    let task: usize = arg(&a, 2, "TASK");
+    let beta: f64 = arg(&a, 3, "BETA");
+    let episodes: usize = arg(&a, 4, "EPISODES");
+    let pairs: usize = arg(&a, 5, "PAIRS");
+    let sigma: f32 = arg(&a, 6, "SIGMA");
+    let lr: f32 = arg(&a, 7, "LR");
+    let seed: u64 = arg(&a, 8, "SEED");
+    if pairs == 0 || episodes < 2 * pairs {
+        fail(2, &format!("EPISODES {episodes} must be at least 2 x PAIRS {pairs} (one antithetic pair = 2 episodes)"));
+    }
     let mut ec = EnvConfig::default();
     ec.scenario.beta = beta;
-    let t = Task::from_index(ec.scenario.n_agents, task).unwrap();
-    let mut env = ec.init(t).unwrap();
-    let mut m = Maddpg::load(&MaddpgConfig::default(), path, ec.scenario.n_agents, env.obs_dim()).unwrap();
+    let t = Task::from_index(ec.scenario.n_agents, task).unwrap_or_else(|e| fail(2, &format!("TASK {task}: {e}")));
+    let mut env = ec.init(t).unwrap_or_else(|e| fail(2, &format!("BETA {beta}: {e}")));
+    let mut m = Maddpg::load(&MaddpgConfig::default(), path, ec.scenario.n_agents, env.obs_dim())
+        .unwrap_or_else(|e| fail(1, &format!("CKPT {path}: {e}")));
     let n_actor = m.layout().actor_len;
     let mut full = m.params().to_vec();
     let cfg = EvalConfig::default();
