@@ -74,3 +74,63 @@ fn commands_are_extracted_from_blocks_and_spans() {
     let md = "run `chrono eval` or `chrono tasks --help` then\n```sh\nchrono train --config a.toml \\\n   --seed 2 # note\ncargo run --release -p chrono-cli -- tasks && target/release/chrono eval --task 5\n```\n";
     assert_eq!(commands(md), ["tasks --help", "train --config a.toml --seed 2", "tasks", "eval --task 5"]);
 }
+
+/// The commands of a shipped TOML's header: its leading comment lines indented as commands
+/// (`#   chrono ...`), with optional arguments (`[--seed N]`) left out.
+fn header_commands(toml: &str) -> Vec<String> {
+    let block: String = toml
+        .lines()
+        .take_while(|l| l.starts_with('#'))
+        .filter_map(|l| l.strip_prefix("#   "))
+        .map(|l| {
+            let mut out = String::new();
+            let mut depth = 0;
+            for c in l.chars() {
+                match c {
+                    '[' => depth += 1,
+                    ']' => depth -= 1,
+                    _ if depth == 0 => out.push(c),
+                    _ => {}
+                }
+            }
+            out + "\n"
+        })
+        .collect();
+    commands(&format!("```\n{block}```\n"))
+}
+
+#[test]
+fn every_config_header_command_parses_and_names_files_that_exist() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let mut files = 0;
+    for dir in ["configs", "experiments"] {
+        for e in std::fs::read_dir(root.join(dir)).unwrap() {
+            let path = e.unwrap().path();
+            if path.extension().is_none_or(|x| x != "toml") {
+                continue;
+            }
+            let name = format!("{dir}/{}", path.file_name().unwrap().to_string_lossy());
+            let cmds = header_commands(&std::fs::read_to_string(&path).unwrap());
+            assert!(!cmds.is_empty(), "{name}: its header gives no command");
+            for cmd in cmds {
+                let args: Vec<&str> = cmd.split_whitespace().collect();
+                if let Err(e) = Cli::try_parse_from(std::iter::once("chrono").chain(args.iter().copied())) {
+                    panic!("{name}: `chrono {cmd}` does not parse:\n{e}");
+                }
+                for w in args.windows(2).filter(|w| w[0] == "--config") {
+                    assert!(root.join(w[1]).is_file(), "{name}: `chrono {cmd}`: {} does not exist", w[1]);
+                }
+                assert!(!args.contains(&"--config") || cmd.contains(&name), "{name}: `chrono {cmd}` runs another file");
+            }
+            files += 1;
+        }
+    }
+    assert!(files >= 30, "only {files} shipped TOML files found");
+}
+
+#[test]
+fn header_commands_are_the_indented_comment_lines_without_optional_arguments() {
+    let toml = "# What it is.\n#   chrono train --config a.toml [--seed N] && chrono eval --task 5   # note\n\
+                #     (not a command)\n# chrono tasks (prose)\n\n[run]\n#   chrono tasks\n";
+    assert_eq!(header_commands(toml), ["train --config a.toml", "eval --task 5"]);
+}
