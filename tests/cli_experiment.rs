@@ -258,15 +258,15 @@ fn bad_overrides_are_refused_before_any_run() {
 
 #[test]
 fn shipped_experiment_plans() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
-    let plan = chrono(&["experiment", "--config", s(&root.join("paper.toml")), "--plan", "--out", "/nonexistent/p"]);
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let plan = chrono(&["experiment", "--config", s(&root.join("configs/paper.toml")), "--plan", "--out", "/nonexistent/p"]);
     let text = String::from_utf8(plan.stdout).unwrap();
     assert_eq!(text.lines().count(), 40, "10 pre-trainings + 30 fine-tunings:\n{text}");
     for b in ["0.0", "1.5", "2.0", "3.0"] {
         let o = chrono(&[
             "experiment",
             "--config",
-            s(&root.join(format!("paper-beta{b}.toml"))),
+            s(&root.join(format!("experiments/paper-beta{b}.toml"))),
             "--plan",
             "--out",
             "/nonexistent/p",
@@ -274,22 +274,24 @@ fn shipped_experiment_plans() {
         assert!(o.status.success(), "{b}: {}", String::from_utf8_lossy(&o.stderr));
         assert!(String::from_utf8_lossy(&o.stdout).contains(&format!("env.beta={b}")));
     }
-    // Every shipped experiment file plans (the plus variants, N = 4, ...).
+    // Every shipped experiment file plans: the presets (configs/) and the variants (experiments/).
     let mut n = 0;
-    for e in std::fs::read_dir(&root).unwrap() {
-        let p = e.unwrap().path();
-        if std::fs::read_to_string(&p).is_ok_and(|t| t.contains("[experiment]")) {
-            let o = chrono(&["experiment", "--config", s(&p), "--plan", "--out", "/nonexistent/p"]);
-            assert!(o.status.success(), "{}: {}", p.display(), String::from_utf8_lossy(&o.stderr));
-            let plan = String::from_utf8_lossy(&o.stdout).to_string();
-            assert!(plan.lines().count() >= 30, "{}: {plan}", p.display());
-            if p.to_string_lossy().contains("plus") {
-                assert!(plan.contains("--set finetune.reward=team"), "{}", p.display());
+    for dir in ["configs", "experiments"] {
+        for e in std::fs::read_dir(root.join(dir)).unwrap() {
+            let p = e.unwrap().path();
+            if std::fs::read_to_string(&p).is_ok_and(|t| t.contains("[experiment]")) {
+                let o = chrono(&["experiment", "--config", s(&p), "--plan", "--out", "/nonexistent/p"]);
+                assert!(o.status.success(), "{}: {}", p.display(), String::from_utf8_lossy(&o.stderr));
+                let plan = String::from_utf8_lossy(&o.stdout).to_string();
+                assert!(plan.lines().count() >= 30, "{}: {plan}", p.display());
+                if p.to_string_lossy().contains("plus") {
+                    assert!(plan.contains("--set finetune.reward=team"), "{}", p.display());
+                }
+                n += 1;
             }
-            n += 1;
         }
     }
-    assert!(n >= 10, "{n} experiment files");
+    assert!(n >= 30, "{n} experiment files");
 }
 
 /// A reader that goes away (`chrono experiment --plan | head -1`) ends chrono quietly: no panic,

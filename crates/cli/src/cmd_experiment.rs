@@ -68,8 +68,11 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(t) = &a.test_tasks {
         cfg.test_tasks = t.clone();
     }
-    experiment::validate(&cfg, &a.config.display().to_string())?;
     let out = a.out.clone().unwrap_or_else(|| Path::new(crate::rundir::RUNS).join(&cfg.name));
+    // Validate the configs the runs will read: an existing experiment's own copies (a later edit
+    // of the originals does not reach it), else the originals, before anything is written.
+    snapshot_configs(&mut cfg, &out, false)?;
+    experiment::validate(&cfg, &a.config.display().to_string())?;
     snapshot_configs(&mut cfg, &out, !a.plan)?;
     if let Some(dir) = &a.pretrained {
         check_pretrained(&cfg, dir)?;
