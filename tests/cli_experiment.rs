@@ -236,13 +236,12 @@ fn bad_experiment_input() {
 fn bad_overrides_are_refused_before_any_run() {
     let d = setup("badset");
     let out = d.join("out");
-    let tiny = d.join("tiny.toml");
     for (args, key) in [
         (vec!["--set", "env.betta=3"], "betta"),
         (vec!["--finetune-set", "finetune.actor-lr=-1"], "finetune.actor-lr"),
         (vec!["--test-tasks", "9"], "task 9"),
     ] {
-        let mut a = vec!["experiment", "--config", s(&tiny), "--out", s(&out)];
+        let mut a = vec!["experiment", "--config", s(&d.join("tiny.toml")), "--out", s(&out)];
         a.extend(args);
         let o = chrono(&a);
         let err = String::from_utf8_lossy(&o.stderr);
@@ -251,7 +250,7 @@ fn bad_overrides_are_refused_before_any_run() {
         assert!(!out.exists(), "{key}: the experiment directory was created");
     }
     // A good --set reaches every run of the plan, pre-training and fine-tuning alike.
-    let o = chrono(&["experiment", "--config", s(&tiny), "--set", "env.beta=2", "--plan", "--out", s(&out)]);
+    let o = chrono(&["experiment", "--config", s(&d.join("tiny.toml")), "--set", "env.beta=2", "--plan", "--out", s(&out)]);
     let plan = String::from_utf8_lossy(&o.stdout).to_string();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(plan.lines().count() > 4 && plan.lines().all(|l| l.contains("--set env.beta=2")), "{plan}");
@@ -259,16 +258,15 @@ fn bad_overrides_are_refused_before_any_run() {
 
 #[test]
 fn shipped_experiment_plans() {
-    let top = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let (root, experiments) = (top.join("configs"), top.join("experiments"));
-    let plan = chrono(&["experiment", "--config", s(&root.join("paper.toml")), "--plan", "--out", "/nonexistent/p"]);
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let plan = chrono(&["experiment", "--config", s(&root.join("configs/paper.toml")), "--plan", "--out", "/nonexistent/p"]);
     let text = String::from_utf8(plan.stdout).unwrap();
     assert_eq!(text.lines().count(), 40, "10 pre-trainings + 30 fine-tunings:\n{text}");
     for b in ["0.0", "1.5", "2.0", "3.0"] {
         let o = chrono(&[
             "experiment",
             "--config",
-            s(&experiments.join(format!("paper-beta{b}.toml"))),
+            s(&root.join(format!("experiments/paper-beta{b}.toml"))),
             "--plan",
             "--out",
             "/nonexistent/p",
@@ -276,22 +274,24 @@ fn shipped_experiment_plans() {
         assert!(o.status.success(), "{b}: {}", String::from_utf8_lossy(&o.stderr));
         assert!(String::from_utf8_lossy(&o.stdout).contains(&format!("env.beta={b}")));
     }
-    // Every shipped experiment file plans (the plus variants, N = 4, ...).
+    // Every shipped experiment file plans: the presets (configs/) and the variants (experiments/).
     let mut n = 0;
-    for e in std::fs::read_dir(&root).unwrap().chain(std::fs::read_dir(&experiments).unwrap()) {
-        let p = e.unwrap().path();
-        if std::fs::read_to_string(&p).is_ok_and(|t| t.contains("[experiment]")) {
-            let o = chrono(&["experiment", "--config", s(&p), "--plan", "--out", "/nonexistent/p"]);
-            assert!(o.status.success(), "{}: {}", p.display(), String::from_utf8_lossy(&o.stderr));
-            let plan = String::from_utf8_lossy(&o.stdout).to_string();
-            assert!(plan.lines().count() >= 30, "{}: {plan}", p.display());
-            if p.to_string_lossy().contains("plus") {
-                assert!(plan.contains("--set finetune.reward=team"), "{}", p.display());
+    for dir in ["configs", "experiments"] {
+        for e in std::fs::read_dir(root.join(dir)).unwrap() {
+            let p = e.unwrap().path();
+            if std::fs::read_to_string(&p).is_ok_and(|t| t.contains("[experiment]")) {
+                let o = chrono(&["experiment", "--config", s(&p), "--plan", "--out", "/nonexistent/p"]);
+                assert!(o.status.success(), "{}: {}", p.display(), String::from_utf8_lossy(&o.stderr));
+                let plan = String::from_utf8_lossy(&o.stdout).to_string();
+                assert!(plan.lines().count() >= 30, "{}: {plan}", p.display());
+                if p.to_string_lossy().contains("plus") {
+                    assert!(plan.contains("--set finetune.reward=team"), "{}", p.display());
+                }
+                n += 1;
             }
-            n += 1;
         }
     }
-    assert!(n >= 10, "{n} experiment files");
+    assert!(n >= 30, "{n} experiment files");
 }
 
 /// A reader that goes away (`chrono experiment --plan | head -1`) ends chrono quietly: no panic,

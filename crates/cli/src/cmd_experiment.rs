@@ -69,8 +69,8 @@ pub fn run(a: Args) -> Result<()> {
         cfg.test_tasks = t.clone();
     }
     let out = a.out.clone().unwrap_or_else(|| Path::new(crate::rundir::RUNS).join(&cfg.name));
-    // Validate what will run (an existing experiment's kept copies of its configs, else the
-    // files named) before anything is written.
+    // Validate the configs the runs will read: an existing experiment's own copies (a later edit
+    // of the originals does not reach it), else the originals, before anything is written.
     snapshot_configs(&mut cfg, &out, false)?;
     experiment::validate(&cfg, &a.config.display().to_string())?;
     snapshot_configs(&mut cfg, &out, !a.plan)?;
