@@ -10,7 +10,8 @@ use chrono_env::{
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::atomic::AtomicFile;
+use crate::atomic;
+use crate::signals;
 use crate::usage::{arg_error, Usage};
 
 /// Arguments of `chrono rollout`.
@@ -189,19 +190,31 @@ pub fn run(a: Args) -> Result<()> {
         return Err(Usage("--episodes 0: must be at least 1".into()).into());
     }
     let mut policy = named_policy(&a.policy, &env)?;
-    let mut file = AtomicFile::create(&a.out, "--out")?;
+    // SIGINT / SIGTERM end the rollout between episodes, through the normal path out, so the
+    // partial trace (a temp file beside --out) is removed and --out is left as it was.
+    signals::install();
+    let mut file = atomic::create(&a.out, "--out")?;
     let (mut env_rng, mut policy_rng) = rollout_rngs(a.seed);
     let mut trace = Trace { out: file.writer(), episode: 0, err: None };
     trace.row(format_args!("episode,step,entity,x,y,vx,vy,ax,ay,reward\n"));
     let mut ro = Rollout::new(&env);
     let mut total = 0.0;
-    for _ in 0..a.episodes {
+    for k in 0..a.episodes {
+        if let Some(sig) = signals::received() {
+            drop(trace);
+            drop(file);
+            eprintln!("stopped by {} after {k} episodes; --out {} not written", signals::name(sig), a.out.display());
+            std::process::exit(signals::exit_code(sig));
+        }
         total += ro.episode(&mut env, &mut policy, &mut trace, &mut env_rng, &mut policy_rng).team_return;
+        if trace.err.is_some() {
+            break;
+        }
     }
     if let Some(e) = trace.err.take() {
-        return Err(e).with_context(|| format!("--out {}: write", a.out.display()));
+        return Err(anyhow::anyhow!("--out {}: write: {e}", a.out.display()));
     }
-    file.commit()?;
+    atomic::commit(file, "--out")?;
     println!(
         "{} episodes of task {} ({} policy, beta {}): mean team return {:.4}; trace in {}",
         a.episodes,

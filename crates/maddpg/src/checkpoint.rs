@@ -14,8 +14,7 @@
 //! the tensor.
 
 use std::collections::HashMap;
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use safetensors::tensor::{Dtype, SafeTensorError, SafeTensors, TensorView};
 
@@ -52,30 +51,7 @@ fn f32_bytes(v: &[f32]) -> Vec<u8> {
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
-    move |source| Error::CheckpointIo { path: path.to_path_buf(), source }
-}
-
-/// Write `bytes` to `path` atomically: temp file in the same directory, fsync, rename, fsync dir.
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = path.file_name().ok_or_else(|| Error::CheckpointIo {
-        path: path.to_path_buf(),
-        source: std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file path"),
-    })?;
-    let tmp = dir.join(format!(".{}.tmp", name.to_string_lossy()));
-    let mut f = std::fs::File::create(&tmp).map_err(io_err(&tmp))?;
-    f.write_all(bytes).map_err(io_err(&tmp))?;
-    f.sync_all().map_err(io_err(&tmp))?;
-    drop(f);
-    std::fs::rename(&tmp, path).map_err(io_err(path))?;
-    // Make the rename durable (best effort: not every platform can fsync a directory).
-    if let Ok(d) = std::fs::File::open(&dir) {
-        let _ = d.sync_all();
-    }
-    Ok(())
+    move |cause| Error::CheckpointIo { path: path.to_path_buf(), cause }
 }
 
 fn tensor_desc(dtype: Dtype, shape: &[usize]) -> String {
@@ -122,8 +98,19 @@ impl<'a> Reader<'a> {
     fn flat(&self, layout: &ParamLayout, prefix: &str, range: std::ops::Range<usize>) -> Result<Vec<f32>> {
         let mut out = Vec::new();
         for s in &layout.specs[range] {
-            let t = self.view(&format!("{prefix}{}", s.name), Dtype::F32, &s.shape)?;
+            let name = format!("{prefix}{}", s.name);
+            let t = self.view(&name, Dtype::F32, &s.shape)?;
+            let at = out.len();
             out.extend(t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])));
+            // A NaN or infinity would only surface as a NaN return many updates later.
+            if let Some(k) = out[at..].iter().position(|x| !x.is_finite()) {
+                return Err(Error::CheckpointNonFinite {
+                    path: self.path.to_path_buf(),
+                    tensor: name,
+                    index: k,
+                    value: out[at + k],
+                });
+            }
         }
         Ok(out)
     }
@@ -266,7 +253,7 @@ fn save_parts(path: &Path, layout: &ParamLayout, flats: [&[f32]; 4], adam_step: 
     }
     let meta: HashMap<String, String> = HashMap::from([("format".to_string(), format)]);
     let bytes = safetensors::tensor::serialize(views, Some(meta)).map_err(fmt_err)?;
-    write_atomic(path, &bytes)
+    chrono_files::write(path, &bytes).map_err(Error::CheckpointWrite)
 }
 
 impl Maddpg {
@@ -358,7 +345,7 @@ mod tests {
         (cfg, m, b)
     }
 
-    fn tmpdir(tag: &str) -> PathBuf {
+    fn tmpdir(tag: &str) -> std::path::PathBuf {
         let dir = std::env::temp_dir().join(format!("chrono-maddpg-{tag}-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         dir
@@ -408,6 +395,20 @@ mod tests {
             assert!(matches!(err, Error::CheckpointFormat { .. }), "cut {cut}: {err:?}");
             assert!(err.to_string().contains("t.safetensors"), "{err}");
         }
+    }
+
+    #[test]
+    fn a_non_finite_weight_is_refused_with_the_tensor_named() {
+        let (_, m, _) = trained(3, 5);
+        let path = tmpdir("nan").join("n.safetensors");
+        m.save(&path).unwrap();
+        let mut ck = Checkpoint::load(&path, 3, 5, 8).unwrap();
+        let k = ck.layout.specs[1].offset + 2;
+        ck.online[k] = f32::NAN;
+        ck.save(&path).unwrap();
+        let err = Checkpoint::load(&path, 3, 5, 8).unwrap_err().to_string();
+        let name = &ck.layout.specs[1].name;
+        assert!(err.contains(&format!("tensor `{name}` holds a non-finite value (NaN at flat index 2)")), "{err}");
     }
 
     #[test]

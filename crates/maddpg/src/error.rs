@@ -62,15 +62,20 @@ pub enum Error {
         reason: String,
     },
 
-    /// The checkpoint file could not be read, written, synced or renamed.
-    #[error("checkpoint {path}: {source}")]
+    /// The checkpoint file could not be read. The OS error is in the message and not a
+    /// `source`, so an error chain does not print it twice.
+    #[error("checkpoint {path}: {cause}")]
     CheckpointIo {
         /// The file.
         path: PathBuf,
         /// The OS error.
-        #[source]
-        source: std::io::Error,
+        cause: std::io::Error,
     },
+
+    /// The checkpoint could not be written (the path is refused, or a write, fsync or rename
+    /// failed; no temp file is left behind).
+    #[error("checkpoint {0}")]
+    CheckpointWrite(chrono_files::Error),
 
     /// The checkpoint file is not a valid safetensors file (truncated, corrupt).
     #[error("checkpoint {path}: not a valid safetensors file ({reason})")]
@@ -99,6 +104,19 @@ pub enum Error {
         path: PathBuf,
         /// The tensor name.
         tensor: String,
+    },
+
+    /// A tensor holds a NaN or an infinity (a run that diverged, or a damaged file).
+    #[error("checkpoint {path}: tensor `{tensor}` holds a non-finite value ({value} at flat index {index})")]
+    CheckpointNonFinite {
+        /// The file.
+        path: PathBuf,
+        /// The tensor name.
+        tensor: String,
+        /// Flat index of the first non-finite value.
+        index: usize,
+        /// That value.
+        value: f32,
     },
 
     /// A tensor has the wrong shape or dtype (wrong number of agents, obs size or hidden size).

@@ -50,12 +50,7 @@ pub enum RenderError {
     /// GIF encoding failed.
     #[error("encoding the GIF: {0}")]
     Gif(#[from] gif::EncodingError),
-    /// Writing the output file failed.
-    #[error("{path}: {source}")]
-    Io {
-        /// The file being written.
-        path: String,
-        /// The I/O error.
-        source: std::io::Error,
-    },
+    /// Writing the output file failed (the message names the file and the step).
+    #[error("{0}")]
+    Write(chrono_files::Error),
 }

@@ -1,7 +1,6 @@
 //! The GIF: the scene (the same shapes as the SVG) rasterised by a small anti-aliased painter (coverage
 //! from the distance to each shape's edge, text through `ab_glyph` with the shipped DejaVu Sans)
 //! and encoded with the `gif` crate, one frame per step, looping.
-use std::io::Write;
 use std::path::Path;
 
 use ab_glyph::{point, Font, FontRef, PxScale, ScaleFont};
@@ -351,26 +350,11 @@ pub fn encode_gif(ep: &Episode, style: &Style) -> Result<Vec<u8>, RenderError> {
     Ok(bytes)
 }
 
-/// Write the GIF of [`encode_gif`] to `path`: into a temp file beside it, fsynced, then renamed,
-/// so that `path` is either the whole GIF or untouched.
+/// Write the GIF of [`encode_gif`] to `path` as a [`chrono_files::OutputFile`]: whole or
+/// untouched, no temp file left on any error, a FIFO or `/dev/stdout` written through.
 pub fn render_gif(ep: &Episode, style: &Style, path: &Path) -> Result<(), RenderError> {
     let bytes = encode_gif(ep, style)?;
-    let io = |source| RenderError::Io { path: path.display().to_string(), source };
-    let name = path.file_name().ok_or_else(|| io(std::io::Error::other("not a file name")))?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(".tmp{}", std::process::id()));
-    let tmp = path.with_file_name(tmp_name);
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(&bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(io)
+    chrono_files::write(path, &bytes).map_err(RenderError::Write)
 }
 
 #[cfg(test)]
@@ -443,7 +427,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("chrono-render-{}", std::process::id()));
         let out = dir.join("missing-dir").join("x.gif");
         ep.frames[0].state.lx[1] = 0.0;
-        assert!(matches!(render_gif(&ep, &Style::default(), &out), Err(RenderError::Io { .. })));
+        assert!(matches!(render_gif(&ep, &Style::default(), &out), Err(RenderError::Write(_))));
         assert!(!out.exists());
     }
 }

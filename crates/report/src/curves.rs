@@ -70,7 +70,7 @@ impl Curve {
     /// Read a run CSV from disk.
     pub fn read(path: impl AsRef<Path>) -> Result<Curve> {
         let path = path.as_ref();
-        let file = std::fs::File::open(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+        let file = std::fs::File::open(path).map_err(|cause| Error::Io { path: path.to_path_buf(), cause })?;
         Curve::parse(std::io::BufReader::new(file), path)
     }
 

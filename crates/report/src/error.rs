@@ -9,13 +9,16 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// A run CSV (or references CSV) could not be opened or read.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {cause}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
-        /// What the OS said.
-        source: std::io::Error,
+        /// What the OS said (in the message, not a `source`, so a printed chain says it once).
+        cause: std::io::Error,
     },
+    /// A figure or table could not be written (the path is refused, or a write failed).
+    #[error("{0}")]
+    Write(chrono_files::Error),
     /// The CSV was malformed (unbalanced quotes, ragged rows, bad UTF-8).
     #[error("{}: line {line}: {message}", path.display())]
     Csv {
@@ -115,4 +118,10 @@ pub type Result<T> = std::result::Result<T, Error>;
 
 pub(crate) fn domain(what: &'static str, value: impl ToString, expected: impl Into<String>) -> Error {
     Error::Domain { what, value: value.to_string(), expected: expected.into() }
+}
+
+impl From<chrono_files::Error> for Error {
+    fn from(e: chrono_files::Error) -> Self {
+        Error::Write(e)
+    }
 }

@@ -231,11 +231,13 @@ fn render(out: &Path, spec: &PlotSpec, job: Job) -> Result<()> {
     register_font().map_err(fail)?;
     let size = job.size(spec);
     let ext = out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-    match ext.as_deref() {
-        Some("svg") => draw_job(SVGBackend::new(out, size).into_drawing_area(), job, spec).map_err(fail),
-        Some("png") => draw_job(BitMapBackend::new(out, size).into_drawing_area(), job, spec).map_err(fail),
+    // plotters writes the file itself, picking the format from the extension: draw into a
+    // temp path with the same extension, moved into place only when the figure is whole.
+    chrono_files::write_with(out, |tmp| match ext.as_deref() {
+        Some("svg") => draw_job(SVGBackend::new(tmp, size).into_drawing_area(), job, spec).map_err(fail),
+        Some("png") => draw_job(BitMapBackend::new(tmp, size).into_drawing_area(), job, spec).map_err(fail),
         _ => Err(fail("unknown figure format: the file name must end in .svg or .png".into())),
-    }
+    })
 }
 
 fn draw_chart<DB: DrawingBackend>(

@@ -537,7 +537,7 @@ pub const REFERENCES_HEADER: &str = "policy,mean_return,ci95,std,n";
 /// Read a run's `references.csv`.
 pub fn read_references(path: impl AsRef<Path>) -> Result<Vec<ReferenceRow>> {
     let path = path.as_ref();
-    let io = |source| Error::Io { path: path.to_path_buf(), source };
+    let io = |cause| Error::Io { path: path.to_path_buf(), cause };
     let text = std::fs::read_to_string(path).map_err(io)?;
     parse_references(&text, path)
 }

@@ -1,0 +1,22 @@
+//! How chrono writes files, in one place for every crate that writes one.
+//!
+//! - [`temp`]: a temp file or folder beside its target, removed when its guard is dropped
+//!   (every error and early return, and a signal that stops the program through its normal
+//!   exit path) unless it was moved into place.
+//! - [`output`]: what an output path is. A regular file (or no file yet) is replaced
+//!   atomically; a FIFO, a character device or `/dev/stdout` is written through as a stream;
+//!   a directory, a socket, a block device or a dangling symlink is refused; a symlink to a
+//!   regular file has its target replaced, the link kept.
+//! - [`atomic`]: [`OutputFile`], which writes one output by those rules, and [`write`].
+//!
+//! A process killed with SIGKILL cannot remove its temp files: they are dot-files named
+//! `.NAME.tmp-PID-...`, so whoever owns the folder (a locked run directory) can remove them.
+pub mod atomic;
+pub mod error;
+pub mod output;
+pub mod temp;
+
+pub use atomic::{write, write_with, OutputFile};
+pub use error::{Error, Result};
+pub use output::{classify, Target};
+pub use temp::{is_temp_name, sync_dir, TempPath};
