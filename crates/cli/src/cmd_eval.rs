@@ -195,6 +195,7 @@ fn eval_csv(dir: &Path) -> Option<(PathBuf, usize)> {
 
 /// `chrono eval --resume DIR`.
 fn resume(dir: &Path, a: &Args) -> Result<()> {
+    let _lock = rundir::claim(dir)?;
     let cfg_path = rundir::run_config(dir)?;
     let Some((csv_path, task)) = eval_csv(dir) else {
         let hint = if dir.join("train.csv").is_file() {

@@ -215,6 +215,7 @@ impl Parts {
 
 /// `chrono train --resume DIR`.
 fn resume(dir: &Path, a: &Args) -> Result<()> {
+    let _lock = rundir::claim(dir)?;
     let cfg_path = rundir::run_config(dir)?;
     if !dir.join("train.csv").is_file() {
         let fine_tuning = std::fs::read_dir(dir)

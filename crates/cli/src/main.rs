@@ -21,6 +21,7 @@ mod documented_commands;
 mod experiment;
 mod progress;
 mod rundir;
+mod runlock;
 mod signals;
 mod state;
 mod training;

@@ -9,6 +9,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use anyhow::{Context, Result};
 
 use crate::atomic;
+use crate::runlock::RunLock;
 use crate::usage::Usage;
 
 /// Default parent of run directories.
@@ -43,9 +44,26 @@ pub fn fresh_seed() -> u64 {
     (z ^ (z >> 31)) % 1_000_000_000
 }
 
-/// Create the run directory: `out` if given (it must not hold a run yet), else a new one under
-/// `runs/`. Writes `config.toml` and `command.txt` into it.
-pub fn create(out: Option<&Path>, name: &str, seed: u64, config_toml: &str) -> Result<PathBuf> {
+/// A run directory this process writes: its path, and its lock ([`RunLock`]) for as long as
+/// the value lives.
+#[derive(Debug)]
+pub struct RunDir {
+    path: PathBuf,
+    _lock: RunLock,
+}
+
+impl std::ops::Deref for RunDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.path
+    }
+}
+
+/// Create and claim the run directory: `out` if given (it must not hold a run yet), else a new
+/// one under `runs/`. The lock is taken before anything is written and the "holds a run" check
+/// is made under it, so of two commands racing for one directory exactly one writes and the
+/// other changes nothing. Writes `config.toml` and `command.txt` into it.
+pub fn create(out: Option<&Path>, name: &str, seed: u64, config_toml: &str) -> Result<RunDir> {
     let dir = match out {
         Some(d) => d.to_path_buf(),
         None => {
@@ -53,10 +71,14 @@ pub fn create(out: Option<&Path>, name: &str, seed: u64, config_toml: &str) -> R
             Path::new(RUNS).join(format!("{name}__s{seed}__{}", utc_stamp(now)))
         }
     };
+    if std::fs::metadata(&dir).is_ok_and(|m| !m.is_dir()) {
+        return Err(Usage(format!("--out {}: is a file, not a directory; name a new directory", dir.display())).into());
+    }
+    std::fs::create_dir_all(&dir).with_context(|| format!("--out {}: cannot create", dir.display()))?;
+    let lock = RunLock::acquire(&dir, "--out")?;
     if dir.join("config.toml").exists() {
         return Err(Usage(format!("--out {}: already holds a run; choose another directory", dir.display())).into());
     }
-    std::fs::create_dir_all(&dir).with_context(|| format!("--out {}: cannot create", dir.display()))?;
     let command: Vec<String> = std::env::args().collect();
     let info = format!(
         "command = {:?}\nversion = {:?}\ngit-commit = {:?}\n",
@@ -66,7 +88,22 @@ pub fn create(out: Option<&Path>, name: &str, seed: u64, config_toml: &str) -> R
     );
     atomic::write(&dir.join("command.txt"), info.as_bytes(), "run directory")?;
     atomic::write(&dir.join("config.toml"), config_toml.as_bytes(), "run directory")?;
-    Ok(dir)
+    Ok(RunDir { path: dir, _lock: lock })
+}
+
+/// Claim the run in `dir` to continue it (`--resume DIR`): its lock, before anything is read
+/// or written, then the temp files a killed writer left (the lock says no writer is left).
+pub fn claim(dir: &Path) -> Result<RunLock> {
+    if !dir.is_dir() {
+        return Err(Usage(format!("--resume {}: no such directory", dir.display())).into());
+    }
+    let lock = RunLock::acquire(dir, "--resume")?;
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        if chrono_files::is_temp_name(&e.file_name().to_string_lossy()) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+    Ok(lock)
 }
 
 /// The resolved config of the run in `dir` (`--resume DIR`), or a usage error when `dir` holds no run.

@@ -1,0 +1,158 @@
+//! A run directory's lock: one writer at a time, for as long as it writes.
+//!
+//! `DIR/run.lock` is opened (created if missing) and locked with `flock(LOCK_EX | LOCK_NB)`
+//! before anything is written into `DIR`; it records the holder's PID and host. A second
+//! writer (a race of two `chrono train --out DIR`, two `--resume DIR`, an experiment re-run
+//! beside a still-running child) finds it locked and is refused at once with the holder named.
+//! The kernel drops the lock when its holder exits, however it exits (even SIGKILL), so a lock
+//! file left by a dead process is simply taken over: a stale lock needs no PID guessing.
+//! `flock` works across the hosts of an NFSv4 mount (Linux maps it to a byte-range lock).
+//!
+//! The file is unlinked on drop while still locked. A process that opened it just before then
+//! and gets the lock after finds that `DIR/run.lock` is no longer the file it locked (another
+//! inode, or none) and starts over, so two holders can never each hold "the" lock.
+//!
+//! The `flock` call is the C library's (two symbols, like `signals.rs`), not a crate's.
+
+use std::fs::File;
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+
+use crate::usage::Usage;
+
+/// The lock file's name inside a run directory.
+pub const LOCK: &str = "run.lock";
+
+#[cfg(unix)]
+mod sys {
+    use std::os::raw::c_int;
+    /// `flock` operations (Linux and the BSDs agree).
+    pub const LOCK_EX: c_int = 2;
+    pub const LOCK_NB: c_int = 4;
+    extern "C" {
+        pub fn flock(fd: c_int, operation: c_int) -> c_int;
+    }
+}
+
+/// A held run-directory lock; released (and its file removed) on drop.
+#[derive(Debug)]
+pub struct RunLock {
+    path: PathBuf,
+    _file: File,
+}
+
+/// The host name, for the holder line (PIDs repeat across the hosts of a cluster).
+fn host() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|h| h.trim().to_string())
+        .or_else(|_| std::env::var("HOSTNAME"))
+        .unwrap_or_default()
+}
+
+/// Try to lock `f` without waiting: `Ok(false)` when another process holds it.
+fn try_flock(f: &File) -> std::io::Result<bool> {
+    #[cfg(unix)]
+    {
+        use std::os::fd::AsRawFd;
+        // SAFETY: flock on a file descriptor we own; no memory is passed.
+        if unsafe { sys::flock(f.as_raw_fd(), sys::LOCK_EX | sys::LOCK_NB) } == 0 {
+            return Ok(true);
+        }
+        let e = std::io::Error::last_os_error();
+        if e.kind() == std::io::ErrorKind::WouldBlock {
+            return Ok(false);
+        }
+        Err(e)
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = f;
+        Ok(true)
+    }
+}
+
+/// Whether `f` is still the file at `path`.
+fn same_file(f: &File, path: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        match (f.metadata(), std::fs::metadata(path)) {
+            (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (f, path);
+        true
+    }
+}
+
+impl RunLock {
+    /// Lock the run directory `dir` (which must exist), or refuse with a usage error naming
+    /// the holder; `what` names the argument in the message (`--out`, `--resume`).
+    pub fn acquire(dir: &Path, what: &str) -> Result<RunLock> {
+        let path = dir.join(LOCK);
+        loop {
+            let mut f = File::options()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(false)
+                .open(&path)
+                .with_context(|| format!("{what} {}: cannot create", path.display()))?;
+            if !try_flock(&f).with_context(|| format!("{what} {}: lock", path.display()))? {
+                let mut holder = String::new();
+                let _ = f.read_to_string(&mut holder);
+                let holder = holder.trim();
+                let holder = if holder.is_empty() { "another process".to_string() } else { holder.to_string() };
+                return Err(Usage(format!(
+                    "{what} {}: in use by {holder} ({}); wait for it to finish or stop it",
+                    dir.display(),
+                    path.display()
+                ))
+                .into());
+            }
+            if !same_file(&f, &path) {
+                continue;
+            }
+            f.set_len(0).with_context(|| format!("{}: truncate", path.display()))?;
+            let me = format!("PID {} on {}\n", std::process::id(), host());
+            f.write_all(me.as_bytes()).with_context(|| format!("{}: write", path.display()))?;
+            return Ok(RunLock { path, _file: f });
+        }
+    }
+}
+
+impl Drop for RunLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+#[cfg(all(test, unix))]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_second_holder_is_refused_with_the_pid_and_a_released_lock_is_taken() {
+        let d = std::env::temp_dir().join(format!("chrono-runlock-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        let a = RunLock::acquire(&d, "--out").unwrap();
+        // flock locks belong to the open file: a second open in this process is refused too.
+        let e = RunLock::acquire(&d, "--out").unwrap_err();
+        assert!(e.is::<Usage>());
+        let msg = e.to_string();
+        assert!(msg.contains(&format!("in use by PID {}", std::process::id())), "{msg}");
+        drop(a);
+        assert!(!d.join(LOCK).exists(), "the lock file goes with the lock");
+        // A stale file (its holder gone) is taken over.
+        std::fs::write(d.join(LOCK), "PID 999999999 on nowhere\n").unwrap();
+        let b = RunLock::acquire(&d, "--out").unwrap();
+        assert!(std::fs::read_to_string(d.join(LOCK)).unwrap().starts_with(&format!("PID {} ", std::process::id())));
+        drop(b);
+    }
+}
