@@ -1,13 +1,15 @@
 //! Saved training states (`RUN_DIR/state/state-<unit>/`), for `--resume`.
 //!
 //! A state is a folder, written whole or not at all: its files go into
-//! `state/.tmp-state-<unit>-<pid>/`, each fsynced, then the folder is renamed to
+//! a temp folder `state/.state-<unit>.tmp-<pid>-...` (removed on any error), each fsynced, then the folder is renamed to
 //! `state/state-<unit>` (10 digits) and `state/` is fsynced. It holds
 //!
 //! - `theta.safetensors` (pre-training only): theta, a chrono-maddpg checkpoint;
 //! - `learner-<k>.safetensors`: learner k's online and target networks, Adam moments and step,
 //!   update count (the format of `Maddpg::save`);
 //! - `replay-<k>.bin`: learner k's replay buffer (see [`write_replay`]);
+//! - `config.toml`: the run's config when the state was written (the first state is written
+//!   before the first unit), so `--resume` can refuse a config edited since, naming the key;
 //! - `state.toml`, written last: the format, command and kind, the units done, the CSV rows
 //!   written so far, wall-clock seconds, the counters of the start, the task stream's exact
 //!   position, per learner its env steps, episodes and three streams, and the byte length and
@@ -33,6 +35,8 @@ pub const KEEP: usize = 3;
 /// `format` of `state.toml`.
 pub const FORMAT: &str = "chrono-state/1";
 const MANIFEST: &str = "state.toml";
+/// The run's config file, and its pinned copy inside every state.
+const CONFIG: &str = "config.toml";
 const REPLAY_MAGIC: &[u8; 8] = b"CHRRPL01";
 
 /// What a state belongs to, besides the learners.
@@ -220,11 +224,64 @@ fn hash_file(path: &Path) -> Result<(u64, u64)> {
     Ok((bytes.len() as u64, h.finish()))
 }
 
-fn sync_dir(dir: &Path) {
-    // Makes a rename durable; best effort (not every platform can fsync a folder).
-    if let Ok(d) = File::open(dir) {
-        let _ = d.sync_all();
+use chrono_files::sync_dir;
+
+/// Create `path` (inside a state's temp folder) with `bytes`, fsynced.
+fn write_synced(path: &Path, bytes: &[u8]) -> Result<()> {
+    let mut f = File::create(path).with_context(|| format!("{}: cannot create", path.display()))?;
+    f.write_all(bytes).with_context(|| format!("{}: write", path.display()))?;
+    f.sync_all().with_context(|| format!("{}: fsync", path.display()))
+}
+
+/// Keys whose values differ between two configs, as `key = now (was then)`, in key order.
+fn config_diff(then: &toml::Table, now: &toml::Table) -> Vec<String> {
+    fn flat(prefix: &str, t: &toml::Table, out: &mut std::collections::BTreeMap<String, String>) {
+        for (k, v) in t {
+            let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+            match v {
+                toml::Value::Table(sub) => flat(&key, sub, out),
+                v => {
+                    out.insert(key, v.to_string());
+                }
+            }
+        }
     }
+    let (mut a, mut b) = (Default::default(), Default::default());
+    flat("", then, &mut a);
+    flat("", now, &mut b);
+    let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+    keys.into_iter()
+        .filter(|k| a.get(*k) != b.get(*k))
+        .map(|k| {
+            let show = |m: &std::collections::BTreeMap<String, String>| m.get(k).cloned().unwrap_or_else(|| "(absent)".into());
+            format!("{k} = {} (was {})", show(&b), show(&a))
+        })
+        .collect()
+}
+
+/// The config a run in `run_dir` was started with (`pinned`, a state's copy) against its
+/// `config.toml` now: a usage error naming the keys that differ.
+fn check_pinned(run_dir: &Path, pinned: &[u8], state_dir: &Path) -> Result<()> {
+    let cfg = run_dir.join(CONFIG);
+    let now = std::fs::read(&cfg).with_context(|| format!("{}: read", cfg.display()))?;
+    if now == pinned {
+        return Ok(());
+    }
+    let parse = |b: &[u8], what: &Path| -> Result<toml::Table> {
+        let text = std::str::from_utf8(b).map_err(|_| anyhow!("{}: not UTF-8", what.display()))?;
+        text.parse::<toml::Table>().map_err(|e| crate::usage::Usage(format!("{}: {}", what.display(), e.message().trim())).into())
+    };
+    let diff = config_diff(&parse(pinned, state_dir)?, &parse(&now, &cfg)?);
+    if diff.is_empty() {
+        return Ok(());
+    }
+    Err(crate::usage::Usage(format!(
+        "--resume {}: config.toml was changed after the run started: {}; put it back as it was (the state {} pins it), or start a new run",
+        run_dir.display(),
+        diff.join(", "),
+        state_dir.display()
+    ))
+    .into())
 }
 
 /// The states of `run_dir`, newest first: (units done, folder).
@@ -249,13 +306,18 @@ pub fn save(run_dir: &Path, state: &TrainState, header: &Header) -> Result<PathB
     let states = run_dir.join(DIR);
     std::fs::create_dir_all(&states).with_context(|| format!("{}: cannot create", states.display()))?;
     let name = format!("state-{:010}", state.done);
-    let tmp = states.join(format!(".tmp-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&tmp);
-    std::fs::create_dir(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
+    // Removed on every error path (a full disk, a failed fsync): nothing half-written stays.
+    let guard = chrono_files::TempPath::dir_in(&states, &name).map_err(|e| anyhow!("{e}"))?;
+    let tmp = guard.path().to_path_buf();
     let mut files = Vec::new();
     let mut sum_of = |file: &str, (bytes, h): (u64, u64)| {
         files.push(FileSum { name: file.to_string(), bytes, hash: format!("{h:016x}") })
     };
+    // The config the run was started with, pinned: `--resume` refuses a config.toml edited since.
+    let pinned = std::fs::read(run_dir.join(CONFIG)).with_context(|| format!("{}: read", run_dir.join(CONFIG).display()))?;
+    let p = tmp.join(CONFIG);
+    write_synced(&p, &pinned)?;
+    sum_of(CONFIG, hash_file(&p)?);
     if let Some(theta) = &state.theta {
         let p = tmp.join("theta.safetensors");
         theta.save(&p)?;
@@ -297,19 +359,14 @@ pub fn save(run_dir: &Path, state: &TrainState, header: &Header) -> Result<PathB
         file: files,
     };
     let text = toml::to_string(&m).context("serialize the state manifest")?;
-    let mp = tmp.join(MANIFEST);
-    let mut f = File::create(&mp).with_context(|| format!("{}: cannot create", mp.display()))?;
-    f.write_all(text.as_bytes()).with_context(|| format!("{}: write", mp.display()))?;
-    f.sync_all().with_context(|| format!("{}: fsync", mp.display()))?;
-    drop(f);
+    write_synced(&tmp.join(MANIFEST), text.as_bytes())?;
     sync_dir(&tmp);
     let dst = states.join(&name);
     if dst.exists() {
         // A state of the same unit (a resumed run saving again where it started): replace it.
         std::fs::remove_dir_all(&dst).with_context(|| format!("{}: cannot replace", dst.display()))?;
     }
-    std::fs::rename(&tmp, &dst).with_context(|| format!("{}: rename", dst.display()))?;
-    sync_dir(&states);
+    guard.persist(&dst).map_err(|e| anyhow!("{e}"))?;
     for (_, old) in list(run_dir).into_iter().skip(KEEP) {
         let _ = std::fs::remove_dir_all(old);
     }
@@ -370,6 +427,10 @@ pub fn load(dir: &Path, spec: &Spec<'_>) -> Result<(TrainState, Header)> {
         }
         data.insert(f.name.clone(), (p, bytes));
     }
+    // States written before configs were pinned have no copy: nothing to check them against.
+    if let (Some((_, pinned)), Some(run_dir)) = (data.get(CONFIG), dir.parent().and_then(Path::parent)) {
+        check_pinned(run_dir, pinned, dir)?;
+    }
     let file = |name: &str| data.get(name).ok_or_else(|| anyhow!("{}: lists no file {name}", mp.display()));
     let maddpg = |name: &str| -> Result<Maddpg> {
         let (p, _) = file(name)?;
@@ -419,6 +480,8 @@ pub fn load_newest(run_dir: &Path, spec: &Spec<'_>) -> Result<Option<(TrainState
     for (_, dir) in &states {
         match load(dir, spec) {
             Ok((s, h)) => return Ok(Some((s, h, dir.clone()))),
+            // A changed config is the same for every state: say so, do not fall back.
+            Err(e) if e.is::<crate::usage::Usage>() => return Err(e),
             Err(e) => {
                 eprintln!("warning: cannot load {}: {e:#}; trying the previous state", dir.display());
                 reasons.push(format!("{e:#}"));
@@ -438,10 +501,12 @@ pub fn remove_all(run_dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// Remove temp folders of states that were being written when a process died.
+/// Remove temp folders of states that were being written when a process died (the caller
+/// holds the run's lock, so no live writer owns them).
 pub fn clean_partial(run_dir: &Path) {
     for e in std::fs::read_dir(run_dir.join(DIR)).into_iter().flatten().flatten() {
-        if e.file_name().to_string_lossy().starts_with(".tmp-state-") {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with(".tmp-state-") || chrono_files::is_temp_name(&name) {
             let _ = std::fs::remove_dir_all(e.path());
         }
     }
@@ -467,5 +532,18 @@ mod tests {
         let mut other = Fnv::new();
         other.update(&bytes[..999]);
         assert_ne!(other.finish(), whole);
+    }
+}
+
+#[cfg(test)]
+mod pin_tests {
+    use super::config_diff;
+
+    #[test]
+    fn the_diff_names_each_changed_added_and_removed_key() {
+        let then: toml::Table = "[env]\nbeta = 1.0\nagents = 3\n[run]\nseed = 1\n".parse().unwrap();
+        let now: toml::Table = "[env]\nbeta = 2.0\nagents = 3\n[run]\nseed = 1\nname = \"x\"\n".parse().unwrap();
+        assert_eq!(config_diff(&then, &now), ["env.beta = 2.0 (was 1.0)", "run.name = \"x\" (was (absent))"]);
+        assert!(config_diff(&then, &then).is_empty());
     }
 }
