@@ -10,8 +10,11 @@ use std::sync::{Arc, Mutex};
 
 use anyhow::{Context, Result};
 
+use crate::children::Children;
 use crate::experiment::{self, Run};
 use crate::progress;
+use crate::runlock::RunLock;
+use crate::signals;
 use crate::usage::Usage;
 
 /// Arguments of `chrono experiment`.
@@ -56,6 +59,7 @@ pub struct Args {
 
 /// Run `chrono experiment`.
 pub fn run(a: Args) -> Result<()> {
+    signals::install();
     let mut cfg = experiment::load(&a.config)?;
     if let Some(s) = a.seeds {
         if s == 0 {
@@ -107,7 +111,7 @@ pub fn run(a: Args) -> Result<()> {
     let jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).max(1);
     let failures = run_all(&plan, &todo, &out, jobs)?;
     if !failures.is_empty() {
-        let list: Vec<String> = failures.iter().map(|(id, log)| format!("{id} (log: {})", log.display())).collect();
+        let list: Vec<String> = failures.iter().map(|(id, log)| format!("{id}, log: {}", log.display())).collect();
         anyhow::bail!("{} run(s) failed: {}", failures.len(), list.join(", "));
     }
     if plan.iter().all(|r| experiment::is_done(&out, r)) {
@@ -197,8 +201,21 @@ fn link_pretrained(dir: &Path, out: &Path) -> Result<()> {
     }
 }
 
+/// How one run of the plan ended.
+enum Outcome {
+    /// Its checkpoint is written.
+    Done,
+    /// Stopped by the forwarded signal, its state saved: a re-run resumes it.
+    Stopped,
+    /// Failed; the message says why, the log has the run's own output.
+    Failed(String, PathBuf),
+}
+
 /// Run the `todo` plan indices on `jobs` workers, each run a `chrono` subprocess whose output goes
-/// to `OUT/logs/<id>.log`. A run starts when its dependencies are done. Returns the failed runs.
+/// to `OUT/logs/<id>.log`. A run starts when its dependencies are done. A SIGINT or SIGTERM to
+/// the experiment is forwarded to the running runs ([`Children`]); no new run starts, and once
+/// every running one has saved and exited, so does the experiment, with 130 or 143. Returns the
+/// failed runs.
 fn run_all(plan: &[Run], todo: &[usize], out: &Path, jobs: usize) -> Result<Vec<(String, PathBuf)>> {
     if todo.is_empty() {
         return Ok(vec![]);
@@ -209,21 +226,33 @@ fn run_all(plan: &[Run], todo: &[usize], out: &Path, jobs: usize) -> Result<Vec<
         queue: VecDeque<usize>,
         running: usize,
         failed: Vec<(String, PathBuf)>,
+        stopped: usize,
         blocked: bool,
     }
     let state = Arc::new((
-        Mutex::new(State { queue: todo.iter().copied().collect(), running: 0, failed: vec![], blocked: false }),
+        Mutex::new(State {
+            queue: todo.iter().copied().collect(),
+            running: 0,
+            failed: vec![],
+            stopped: 0,
+            blocked: false,
+        }),
         std::sync::Condvar::new(),
     ));
+    let children = Children::default();
     std::thread::scope(|scope| {
+        let mut workers = Vec::new();
         for _ in 0..jobs.min(todo.len()) {
             let state = Arc::clone(&state);
-            let (exe, bar) = (&exe, &bar);
-            scope.spawn(move || loop {
+            let (exe, bar, children) = (&exe, &bar, &children);
+            workers.push(scope.spawn(move || loop {
                 let (lock, cv) = &*state;
                 let mut st = lock.lock().expect("experiment state");
                 // The first queued run whose dependencies are all finished.
                 let next = loop {
+                    if children.stopping().is_some() {
+                        break None;
+                    }
                     let ready =
                         st.queue.iter().position(|&k| plan[k].deps.iter().all(|&d| experiment::is_done(out, &plan[d])));
                     match ready {
@@ -245,19 +274,44 @@ fn run_all(plan: &[Run], todo: &[usize], out: &Path, jobs: usize) -> Result<Vec<
                 drop(st);
                 let r = &plan[k];
                 bar.set_message(r.id.clone());
-                let result = run_one(exe, r, out);
+                let result = run_one(exe, r, out, children);
                 let mut st = lock.lock().expect("experiment state");
                 st.running -= 1;
-                if let Err(log) = result {
-                    st.failed.push((r.id.clone(), log));
+                match result {
+                    Outcome::Done => bar.inc(1),
+                    Outcome::Stopped => st.stopped += 1,
+                    Outcome::Failed(why, log) => {
+                        st.failed.push((format!("{} ({why})", r.id), log));
+                        bar.inc(1);
+                    }
                 }
-                bar.inc(1);
                 cv.notify_all();
-            });
+            }));
+        }
+        // Forward a stop to the children, and wake workers waiting for a dependency.
+        while workers.iter().any(|w| !w.is_finished()) {
+            if let (Some(sig), None) = (signals::received(), children.stopping()) {
+                eprintln!("{} received: stopping the running runs (each saves its state)", signals::name(sig));
+                children.stop_all(sig);
+                state.1.notify_all();
+            }
+            std::thread::sleep(std::time::Duration::from_millis(50));
         }
     });
     bar.finish_and_clear();
     let st = state.0.lock().expect("experiment state");
+    if let Some(sig) = children.stopping() {
+        eprintln!(
+            "stopped by {}: {} run(s) stopped with their state saved, {} not started; run the same command again to continue",
+            signals::name(sig),
+            st.stopped,
+            st.queue.len()
+        );
+        for (id, log) in &st.failed {
+            eprintln!("  failed: {id} (log: {})", log.display());
+        }
+        std::process::exit(signals::exit_code(sig));
+    }
     let mut failed = st.failed.clone();
     if st.blocked {
         for &k in &st.queue {
@@ -269,37 +323,68 @@ fn run_all(plan: &[Run], todo: &[usize], out: &Path, jobs: usize) -> Result<Vec<
 
 /// One run as a subprocess. A run that was interrupted after saving a training state (a kill,
 /// Ctrl-C, a preempted shard) is continued with `--resume`; anything else left over is removed
-/// and the run starts again.
-fn run_one(exe: &Path, r: &Run, out: &Path) -> std::result::Result<(), PathBuf> {
+/// and the run starts again. A run directory another process holds (its lock) is not touched.
+fn run_one(exe: &Path, r: &Run, out: &Path, children: &Children) -> Outcome {
     let dir = out.join(&r.id);
     let log = out.join("logs").join(format!("{}.log", r.id.replace('/', "__")));
     let _ = std::fs::create_dir_all(log.parent().unwrap_or(out));
     let _ = std::fs::create_dir_all(dir.parent().unwrap_or(out));
-    let spawn = |args: &[String]| -> bool {
-        let Ok(file) = std::fs::OpenOptions::new().create(true).append(true).open(&log) else { return false };
-        let Ok(err) = file.try_clone() else { return false };
-        Command::new(exe)
-            .args(args)
+    let failed = |why: String| Outcome::Failed(why, log.clone());
+    let spawn = |args: &[String]| -> Outcome {
+        let Ok(file) = std::fs::OpenOptions::new().create(true).append(true).open(&log) else {
+            return failed(format!("cannot open {}", log.display()));
+        };
+        let Ok(err) = file.try_clone() else { return failed(format!("cannot open {}", log.display())) };
+        let mut cmd = Command::new(exe);
+        cmd.args(args)
             .env("RAYON_NUM_THREADS", "1")
             .env("CANDLE_NUM_THREADS", "1")
             .stdin(Stdio::null())
             .stdout(file)
-            .stderr(err)
-            .status()
-            .is_ok_and(|s| s.success())
+            .stderr(err);
+        Children::configure(&mut cmd);
+        let mut child = match children.spawn(&mut cmd) {
+            Ok(c) => c,
+            Err(e) => return failed(format!("cannot start {}: {e}", exe.display())),
+        };
+        let status = child.wait();
+        children.ended(child.id());
+        match status.map(|s| s.code()) {
+            Ok(Some(0)) => Outcome::Done,
+            Ok(Some(c)) if c == signals::exit_code(signals::SIGINT) || c == signals::exit_code(signals::SIGTERM) => {
+                Outcome::Stopped
+            }
+            Ok(Some(c)) => failed(format!("exit code {c}")),
+            Ok(None) => failed("killed by a signal".into()),
+            Err(e) => failed(format!("wait: {e}")),
+        }
     };
+    // Whether another process writes the run now (a run of an experiment still going, or a
+    // `chrono train` by hand): then it is neither resumed nor removed.
+    let busy = |dir: &Path| -> Option<String> {
+        if !dir.is_dir() {
+            return None;
+        }
+        RunLock::acquire(dir, "run").err().map(|e| format!("{e:#}"))
+    };
+    if let Some(why) = busy(&dir) {
+        return failed(why);
+    }
     if dir.join("state").is_dir() && dir.join("config.toml").is_file() {
         let resume = vec![r.args[0].clone(), "--resume".to_string(), dir.display().to_string()];
-        if spawn(&resume) {
-            return Ok(());
+        match spawn(&resume) {
+            Outcome::Failed(..) if children.stopping().is_none() => {}
+            done_or_stopped => return done_or_stopped,
         }
     }
+    if children.stopping().is_some() {
+        return Outcome::Stopped;
+    }
     if dir.exists() {
+        if let Some(why) = busy(&dir) {
+            return failed(why);
+        }
         let _ = std::fs::remove_dir_all(&dir);
     }
-    if spawn(&r.args) {
-        Ok(())
-    } else {
-        Err(log)
-    }
+    spawn(&r.args)
 }

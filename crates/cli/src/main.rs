@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod atomic;
+mod children;
 mod cmd_eval;
 mod cmd_experiment;
 mod cmd_plot;

@@ -1,5 +1,6 @@
 //! SIGINT / SIGTERM: the first asks training to stop after the current episode (or epoch), save
-//! its state and exit 130 / 143; a second exits at once with that code.
+//! its state and exit 130 / 143; a second exits at once with that code (except in a run of
+//! `chrono experiment`, see [`UNDER_EXPERIMENT`]).
 //!
 //! A minimal handler on the C library's `signal` (BSD semantics on glibc and musl: the handler
 //! stays installed, interrupted system calls restart) rather than a crate: all it does is store
@@ -12,10 +13,20 @@
 //! chrono then ends quietly when its reader goes away. Files are written atomically, so a run
 //! cut this way loses only what was in progress, as with SIGTERM.
 
-use std::sync::atomic::{AtomicI32, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 
 /// The first signal received (0: none).
 static RECEIVED: AtomicI32 = AtomicI32::new(0);
+
+/// Whether a second signal exits at once (false in a run started by `chrono experiment`).
+static SECOND_EXITS: AtomicBool = AtomicBool::new(true);
+
+/// Set by `chrono experiment` in its runs' environment. A batch scheduler stopping a job
+/// signals every process of it, and the experiment forwards the same signal to its runs: a
+/// run sees it twice within milliseconds, and must take the second as the same request (save,
+/// then exit), not as "exit now". The experiment itself still exits at once on a second signal,
+/// and its runs then get SIGTERM from the kernel (`PR_SET_PDEATHSIG`) and save as well.
+pub const UNDER_EXPERIMENT: &str = "CHRONO_UNDER_EXPERIMENT";
 
 /// SIGINT's number (POSIX).
 pub const SIGINT: i32 = 2;
@@ -36,12 +47,15 @@ mod sys {
         /// `handler` is a function pointer or `SIG_DFL` (0), hence an integer here.
         pub fn signal(signum: c_int, handler: usize) -> usize;
         pub fn _exit(status: c_int) -> !;
+        pub fn kill(pid: c_int, sig: c_int) -> c_int;
     }
 }
 
 #[cfg(unix)]
 extern "C" fn on_signal(sig: std::os::raw::c_int) {
-    if RECEIVED.compare_exchange(0, sig, Ordering::SeqCst, Ordering::SeqCst).is_err() {
+    if RECEIVED.compare_exchange(0, sig, Ordering::SeqCst, Ordering::SeqCst).is_err()
+        && SECOND_EXITS.load(Ordering::SeqCst)
+    {
         // A second signal: leave now. The files on disk are whole (rows and states are written
         // atomically), so nothing is lost but the episode in progress.
         // SAFETY: _exit is async-signal-safe and takes any status.
@@ -49,8 +63,9 @@ extern "C" fn on_signal(sig: std::os::raw::c_int) {
     }
 }
 
-/// Install the handlers (once, at the start of `main`).
+/// Install the handlers (once, at the start of a command that checks [`received`]).
 pub fn install() {
+    SECOND_EXITS.store(std::env::var_os(UNDER_EXPERIMENT).is_none(), Ordering::SeqCst);
     #[cfg(unix)]
     for sig in [SIGINT, SIGTERM] {
         // SAFETY: `on_signal` only touches an atomic and calls `_exit`.
@@ -89,4 +104,17 @@ pub fn name(sig: i32) -> &'static str {
         SIGTERM => "SIGTERM",
         _ => "a signal",
     }
+}
+
+/// Send `sig` to process `pid` (a child that may have exited already: errors are ignored).
+pub fn send(pid: u32, sig: i32) {
+    #[cfg(unix)]
+    if let Ok(pid) = i32::try_from(pid) {
+        // SAFETY: kill has no memory preconditions; a positive pid names one process.
+        unsafe {
+            sys::kill(pid, sig);
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = (pid, sig);
 }
