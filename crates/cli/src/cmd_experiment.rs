@@ -38,7 +38,7 @@ pub struct Args {
     /// repeatable), e.g. --finetune-set finetune.actor-lr=1e-4.
     #[arg(long = "finetune-set", value_name = "KEY=VALUE")]
     finetune_sets: Vec<String>,
-    /// Runs at once (default: the number of cores).
+    /// Runs at once (default: SLURM_CPUS_PER_TASK under Slurm, else the number of cores).
     #[arg(long)]
     jobs: Option<usize>,
     /// Experiment directory (default: runs/<experiment.name>).
@@ -52,9 +52,15 @@ pub struct Args {
     /// policies. OUT/pretrain becomes a link to it, for the report.
     #[arg(long, value_name = "DIR")]
     pretrained: Option<PathBuf>,
-    /// Run only shard i of n (e.g. 0/4); default from SLURM_ARRAY_TASK_ID/COUNT or JOB_COMPLETION_INDEX.
+    /// Run only shard i of n (e.g. 0/4); default: the Slurm array task's position among the
+    /// array's task ids (SLURM_ARRAY_TASK_ID, _MIN, _MAX, _STEP), or JOB_COMPLETION_INDEX of
+    /// CHRONO_SHARDS (Kubernetes).
     #[arg(long)]
     shard: Option<String>,
+    /// The Slurm array's spec, as given to `sbatch --array`, when it is a list of task ids
+    /// (e.g. 0,3) that SLURM_ARRAY_TASK_MIN/MAX/STEP cannot describe.
+    #[arg(long, value_name = "SPEC")]
+    array: Option<String>,
 }
 
 /// Run `chrono experiment`.
@@ -74,12 +80,21 @@ pub fn run(a: Args) -> Result<()> {
     }
     experiment::validate(&cfg, &a.config.display().to_string())?;
     let out = a.out.clone().unwrap_or_else(|| Path::new(crate::rundir::RUNS).join(&cfg.name));
-    snapshot_configs(&mut cfg, &out, !a.plan)?;
+    // Everything that can refuse the command comes before anything is written.
     if let Some(dir) = &a.pretrained {
         check_pretrained(&cfg, dir)?;
     }
+    let env = experiment::ProcessEnv;
+    let shard = experiment::shard(a.shard.as_deref(), a.array.as_deref(), &env)?;
+    let jobs = experiment::jobs(a.jobs, &env)?;
+    if std::fs::metadata(&out).is_ok_and(|m| !m.is_dir()) {
+        return Err(Usage(format!("--out {}: is a file, not a directory", out.display())).into());
+    }
+    if let Some(dir) = &a.pretrained {
+        link_pretrained(dir, &out, false)?;
+    }
+    snapshot_configs(&mut cfg, &out, !a.plan)?;
     let plan = experiment::plan(&cfg, &out, a.pretrained.as_deref());
-    let shard = experiment::shard(a.shard.as_deref())?;
     let mine = experiment::shard_indices(&plan, shard);
     if a.plan {
         for &k in &mine {
@@ -91,7 +106,7 @@ pub fn run(a: Args) -> Result<()> {
     }
     std::fs::create_dir_all(&out).with_context(|| format!("--out {}: cannot create", out.display()))?;
     if let Some(dir) = &a.pretrained {
-        link_pretrained(dir, &out)?;
+        link_pretrained(dir, &out, true)?;
     }
     // The experiment file next to its results, so `chrono report` knows the table columns.
     let pretrained = a.pretrained.as_ref().map(|d| d.display().to_string());
@@ -108,14 +123,13 @@ pub fn run(a: Args) -> Result<()> {
         todo.len(),
         out.display()
     );
-    let jobs = a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).max(1);
     let failures = run_all(&plan, &todo, &out, jobs)?;
     if !failures.is_empty() {
         let list: Vec<String> = failures.iter().map(|(id, log)| format!("{id}, log: {}", log.display())).collect();
         anyhow::bail!("{} run(s) failed: {}", failures.len(), list.join(", "));
     }
     if plan.iter().all(|r| experiment::is_done(&out, r)) {
-        let written = crate::cmd_report::report(&out)?;
+        let written = crate::cmd_report::report(&out, false)?;
         eprintln!("report: {}", written.join(", "));
     } else {
         eprintln!("this shard is done; when all shards are, run: chrono report {}", out.display());
@@ -180,7 +194,8 @@ fn check_pretrained(cfg: &experiment::ExperimentConfig, dir: &Path) -> Result<()
 }
 
 /// `OUT/pretrain` -> `DIR/pretrain` (absolute), so the report finds the pre-training curves.
-fn link_pretrained(dir: &Path, out: &Path) -> Result<()> {
+/// With `create = false`, only check that it can be made (or is there already).
+fn link_pretrained(dir: &Path, out: &Path, create: bool) -> Result<()> {
     let target =
         std::fs::canonicalize(dir.join("pretrain")).with_context(|| format!("--pretrained {}", dir.display()))?;
     let link = out.join("pretrain");
@@ -193,6 +208,7 @@ fn link_pretrained(dir: &Path, out: &Path) -> Result<()> {
             link.display()
         ))
         .into()),
+        Err(_) if !create => Ok(()),
         Err(_) => {
             #[cfg(unix)]
             std::os::unix::fs::symlink(&target, &link).with_context(|| format!("link {}", link.display()))?;

@@ -15,11 +15,18 @@ use crate::usage::Usage;
 pub struct Args {
     /// The experiment directory (holds experiment.toml, pretrain/ and finetune/).
     dir: PathBuf,
+    /// Report the runs that are finished even if the plan is not (by default an unfinished
+    /// plan is an error listing what is missing).
+    #[arg(long)]
+    partial: bool,
 }
+
+/// Runs named in a "not finished" message before it says "and N more".
+const MISSING_SHOWN: usize = 8;
 
 /// Run `chrono report`.
 pub fn run(a: Args) -> Result<()> {
-    let written = report(&a.dir)?;
+    let written = report(&a.dir, a.partial)?;
     println!("wrote {}", written.join(", "));
     Ok(())
 }
@@ -57,13 +64,29 @@ const METHODS: [(&str, &str); 3] = [("meta", "META"), ("dr", "DR"), ("random", "
 const SCRIPTED_GREY: (u8, u8, u8) = chrono_report::plot::PALETTE[7];
 
 /// Write `tables.md`, `fig5-pretraining.{svg,png}` and `fig6-task<T>.{svg,png}` into `dir`.
-pub fn report(dir: &Path) -> Result<Vec<String>> {
+/// Unless `partial`, every run of the plan must be finished: otherwise an error lists the
+/// missing ones (a shard that has not run, or has not finished), and nothing is written.
+pub fn report(dir: &Path, partial: bool) -> Result<Vec<String>> {
     let exp_path = dir.join("experiment.toml");
     let text = std::fs::read_to_string(&exp_path)
         .map_err(|_| Usage(format!("{}: no experiment.toml: not an experiment directory", dir.display())))?;
     let exp: crate::cmd_experiment::ExperimentOut =
         toml::from_str(&text).with_context(|| format!("{}", exp_path.display()))?;
     let cfg = exp.experiment;
+    let plan = crate::experiment::plan(&cfg, dir, exp.pretrained.as_deref().map(Path::new));
+    let missing: Vec<&str> =
+        plan.iter().filter(|r| !crate::experiment::is_done(dir, r)).map(|r| r.id.as_str()).collect();
+    if !missing.is_empty() {
+        let mut list = missing.iter().take(MISSING_SHOWN).copied().collect::<Vec<_>>().join(", ");
+        if missing.len() > MISSING_SHOWN {
+            list.push_str(&format!(" and {} more", missing.len() - MISSING_SHOWN));
+        }
+        let what = format!("{}: {} of {} runs are not finished: {list}", dir.display(), missing.len(), plan.len());
+        if !partial {
+            anyhow::bail!("{what}; run the missing shards (or chrono report --partial for what is there)");
+        }
+        eprintln!("warning: {what}; reporting the finished ones (--partial)");
+    }
     let mut written = Vec::new();
     let mut put = |name: &str| written.push(dir.join(name).display().to_string());
 

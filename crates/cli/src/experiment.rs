@@ -165,9 +165,57 @@ pub fn plan(c: &ExperimentConfig, out: &Path, pretrained: Option<&Path>) -> Vec<
     runs
 }
 
-/// `i/n` from `--shard`, else from Slurm (`SLURM_ARRAY_TASK_ID`, `SLURM_ARRAY_TASK_COUNT`), else
-/// from a Kubernetes Indexed Job (`JOB_COMPLETION_INDEX`, with the count in `CHRONO_SHARDS`).
-pub fn shard(arg: Option<&str>) -> Result<Option<(u64, u64)>> {
+/// The task ids of a Slurm array spec, as given to `sbatch --array`: comma-separated ids and
+/// ranges `a-b` with an optional step `a-b:s`, and an optional `%N` limit (ignored), sorted.
+pub fn array_ids(spec: &str) -> Result<Vec<u64>> {
+    let bad = |why: &str| Usage(format!("--array {spec}: {why} (e.g. 0-6:2, 0,3 or 1-3,8%2)"));
+    let body = spec.split('%').next().unwrap_or("").trim();
+    let num = |t: &str| t.trim().parse::<u64>().map_err(|_| bad(&format!("`{t}` is not a task id")));
+    let mut ids = Vec::new();
+    for part in body.split(',') {
+        let (range, step) = match part.split_once(':') {
+            Some((r, st)) => (r, num(st)?),
+            None => (part, 1),
+        };
+        if step == 0 {
+            return Err(bad("a step of 0").into());
+        }
+        match range.split_once('-') {
+            Some((a, b)) => {
+                let (a, b) = (num(a)?, num(b)?);
+                if a > b {
+                    return Err(bad(&format!("range {a}-{b} is empty")).into());
+                }
+                ids.extend((a..=b).step_by(step as usize));
+            }
+            None => ids.push(num(range)?),
+        }
+    }
+    ids.sort_unstable();
+    ids.dedup();
+    Ok(ids)
+}
+
+/// What [`shard`] reads from the environment (a map, so tests need not set variables).
+pub trait Env {
+    /// The variable `key`, if set.
+    fn var(&self, key: &str) -> Option<String>;
+}
+
+/// The process environment.
+pub struct ProcessEnv;
+
+impl Env for ProcessEnv {
+    fn var(&self, key: &str) -> Option<String> {
+        std::env::var(key).ok()
+    }
+}
+
+/// `i/n` from `--shard`, else from a Slurm array (the task's position among the array's task
+/// ids: steps, lists and offsets alike; the ids from `SLURM_ARRAY_TASK_MIN/MAX/STEP`, or from
+/// `array` (`--array`, the spec given to sbatch) for a list those cannot describe), else from a
+/// Kubernetes Indexed Job (`JOB_COMPLETION_INDEX`, with the count in `CHRONO_SHARDS`).
+pub fn shard(arg: Option<&str>, array: Option<&str>, env: &dyn Env) -> Result<Option<(u64, u64)>> {
     let parse = |what: &str, i: &str, n: &str| -> Result<(u64, u64)> {
         let bad = || Usage(format!("{what} {i}/{n}: must be i/n with 0 <= i < n"));
         let (i, n): (u64, u64) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
@@ -180,20 +228,80 @@ pub fn shard(arg: Option<&str>) -> Result<Option<(u64, u64)>> {
         let (i, n) = s.split_once('/').ok_or_else(|| Usage(format!("--shard {s}: must be i/n, e.g. 0/4")))?;
         return parse("--shard", i, n).map(Some);
     }
-    let var = |k: &str| std::env::var(k).ok();
-    if let (Some(i), Some(n)) = (var("SLURM_ARRAY_TASK_ID"), var("SLURM_ARRAY_TASK_COUNT")) {
-        // Slurm arrays may start at any index; `--array=0-N` is what docs/slurm.sh uses.
-        let min: u64 = var("SLURM_ARRAY_TASK_MIN").and_then(|m| m.parse().ok()).unwrap_or(0);
-        let i: u64 = i.parse().map_err(|_| Usage(format!("SLURM_ARRAY_TASK_ID={i}: not a number")))?;
-        return parse("SLURM_ARRAY_TASK_ID/COUNT", &(i - min.min(i)).to_string(), &n).map(Some);
+    if let Some(id) = env.var("SLURM_ARRAY_TASK_ID") {
+        let num = |k: &str| -> Result<Option<u64>> {
+            match env.var(k) {
+                None => Ok(None),
+                Some(v) => v.trim().parse().map(Some).map_err(|_| Usage(format!("{k}={v}: not a number")).into()),
+            }
+        };
+        let id = num("SLURM_ARRAY_TASK_ID")?.expect("set");
+        let count = num("SLURM_ARRAY_TASK_COUNT")?;
+        let ids = match array {
+            Some(spec) => array_ids(spec)?,
+            None => {
+                let (min, max, step) =
+                    (num("SLURM_ARRAY_TASK_MIN")?, num("SLURM_ARRAY_TASK_MAX")?, num("SLURM_ARRAY_TASK_STEP")?);
+                let (Some(min), Some(max)) = (min, max) else {
+                    return Err(Usage(format!(
+                        "SLURM_ARRAY_TASK_ID={id} without SLURM_ARRAY_TASK_MIN/MAX: pass the array's spec, --array SPEC (the value given to sbatch --array)"
+                    ))
+                    .into());
+                };
+                let step = step.unwrap_or(1).max(1);
+                let ids: Vec<u64> = (min..=max).step_by(step as usize).collect();
+                if count.is_some_and(|c| c != ids.len() as u64) {
+                    return Err(Usage(format!(
+                        "SLURM_ARRAY_TASK_COUNT={} but SLURM_ARRAY_TASK_MIN/MAX/STEP = {min}/{max}/{step} span {} ids:                          the array is a list; pass its spec, --array SPEC (the value given to sbatch --array, e.g. --array 0,3)",
+                        count.unwrap_or(0),
+                        ids.len()
+                    ))
+                    .into());
+                }
+                ids
+            }
+        };
+        if let Some(c) = count.filter(|&c| c != ids.len() as u64) {
+            return Err(Usage(format!(
+                "--array {}: {} task ids, but SLURM_ARRAY_TASK_COUNT={c}",
+                array.unwrap_or(""),
+                ids.len()
+            ))
+            .into());
+        }
+        let i = ids.iter().position(|&t| t == id).ok_or_else(|| {
+            Usage(format!("SLURM_ARRAY_TASK_ID={id} is not one of the array's task ids {ids:?}"))
+        })?;
+        return Ok(Some((i as u64, ids.len() as u64)));
     }
-    if let Some(i) = var("JOB_COMPLETION_INDEX") {
-        let n = var("CHRONO_SHARDS").ok_or_else(|| {
+    if array.is_some() {
+        return Err(Usage("--array: only under a Slurm array (SLURM_ARRAY_TASK_ID is not set)".into()).into());
+    }
+    if let Some(i) = env.var("JOB_COMPLETION_INDEX") {
+        let n = env.var("CHRONO_SHARDS").ok_or_else(|| {
             Usage("JOB_COMPLETION_INDEX is set: set CHRONO_SHARDS to the Job's completions too".into())
         })?;
         return parse("JOB_COMPLETION_INDEX/CHRONO_SHARDS", &i, &n).map(Some);
     }
     Ok(None)
+}
+
+/// Runs at once: `--jobs`, else the CPUs Slurm gave the task (`SLURM_CPUS_PER_TASK`), else the
+/// cores of the machine.
+pub fn jobs(arg: Option<usize>, env: &dyn Env) -> Result<usize> {
+    if let Some(j) = arg {
+        if j == 0 {
+            return Err(Usage("--jobs 0: must be at least 1".into()).into());
+        }
+        return Ok(j);
+    }
+    if let Some(v) = env.var("SLURM_CPUS_PER_TASK") {
+        return match v.trim().parse::<usize>() {
+            Ok(j) if j > 0 => Ok(j),
+            _ => Err(Usage(format!("SLURM_CPUS_PER_TASK={v}: not a positive number; pass --jobs N")).into()),
+        };
+    }
+    Ok(std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
 }
 
 /// The plan indices of shard `i` of `n`: whole seed groups, so no run waits on another shard.
@@ -260,11 +368,81 @@ mod tests {
         assert!(random.args.contains(&"--init".to_string()));
     }
 
+    struct Vars(Vec<(&'static str, &'static str)>);
+    impl Env for Vars {
+        fn var(&self, key: &str) -> Option<String> {
+            self.0.iter().find(|(k, _)| *k == key).map(|(_, v)| v.to_string())
+        }
+    }
+
+    fn slurm(id: &'static str, count: &'static str, min: &'static str, max: &'static str, step: &'static str) -> Vars {
+        Vars(vec![
+            ("SLURM_ARRAY_TASK_ID", id),
+            ("SLURM_ARRAY_TASK_COUNT", count),
+            ("SLURM_ARRAY_TASK_MIN", min),
+            ("SLURM_ARRAY_TASK_MAX", max),
+            ("SLURM_ARRAY_TASK_STEP", step),
+        ])
+    }
+
     #[test]
     fn shard_arguments() {
-        assert_eq!(shard(Some("1/4")).unwrap(), Some((1, 4)));
-        assert!(shard(Some("4/4")).is_err());
-        assert!(shard(Some("x")).is_err());
+        let none = Vars(vec![]);
+        assert_eq!(shard(Some("1/4"), None, &none).unwrap(), Some((1, 4)));
+        assert!(shard(Some("4/4"), None, &none).is_err());
+        assert!(shard(Some("x"), None, &none).is_err());
+        assert_eq!(shard(None, None, &none).unwrap(), None);
+        assert!(shard(None, Some("0,3"), &none).unwrap_err().to_string().contains("only under a Slurm array"));
+    }
+
+    #[test]
+    fn a_slurm_task_is_its_position_among_the_array_task_ids() {
+        // --array=0-6:2 (what Slurm 22.05 sets): ids 0, 2, 4, 6.
+        for (id, i) in [("0", 0), ("2", 1), ("4", 2), ("6", 3)] {
+            let id: &'static str = id;
+            assert_eq!(shard(None, None, &slurm(id, "4", "0", "6", "2")).unwrap(), Some((i, 4)), "id {id}");
+        }
+        // --array=1-7:3 (offset and step): ids 1, 4, 7.
+        assert_eq!(shard(None, None, &slurm("7", "3", "1", "7", "3")).unwrap(), Some((2, 3)));
+        // --array=5-8: an offset.
+        assert_eq!(shard(None, None, &slurm("5", "4", "5", "8", "1")).unwrap(), Some((0, 4)));
+        // --array=0,3: Slurm sets MIN 0, MAX 3, STEP 1, COUNT 2, which no range describes.
+        let e = shard(None, None, &slurm("3", "2", "0", "3", "1")).unwrap_err().to_string();
+        assert!(e.contains("the array is a list; pass its spec, --array SPEC"), "{e}");
+        assert_eq!(shard(None, Some("0,3"), &slurm("3", "2", "0", "3", "1")).unwrap(), Some((1, 2)));
+        assert_eq!(shard(None, Some("0,3%1"), &slurm("0", "2", "0", "3", "1")).unwrap(), Some((0, 2)));
+        let e = shard(None, Some("0,3,5"), &slurm("3", "2", "0", "3", "1")).unwrap_err().to_string();
+        assert!(e.contains("3 task ids, but SLURM_ARRAY_TASK_COUNT=2"), "{e}");
+        let e = shard(None, Some("0,4"), &slurm("3", "2", "0", "3", "1")).unwrap_err().to_string();
+        assert!(e.contains("SLURM_ARRAY_TASK_ID=3 is not one of the array's task ids [0, 4]"), "{e}");
+        let e = shard(None, None, &slurm("x", "2", "0", "3", "1")).unwrap_err().to_string();
+        assert!(e.contains("SLURM_ARRAY_TASK_ID=x: not a number"), "{e}");
+        // --shard wins over the environment.
+        assert_eq!(shard(Some("0/2"), None, &slurm("6", "4", "0", "6", "2")).unwrap(), Some((0, 2)));
+        // Kubernetes.
+        let k8s = Vars(vec![("JOB_COMPLETION_INDEX", "2"), ("CHRONO_SHARDS", "3")]);
+        assert_eq!(shard(None, None, &k8s).unwrap(), Some((2, 3)));
+        assert!(shard(None, None, &Vars(vec![("JOB_COMPLETION_INDEX", "2")])).is_err());
+    }
+
+    #[test]
+    fn array_specs() {
+        assert_eq!(array_ids("0-6:2").unwrap(), [0, 2, 4, 6]);
+        assert_eq!(array_ids("0,3").unwrap(), [0, 3]);
+        assert_eq!(array_ids("1-3,8%2").unwrap(), [1, 2, 3, 8]);
+        assert_eq!(array_ids("3,1,1").unwrap(), [1, 3]);
+        for bad in ["", "a", "3-1", "0-6:0", "1-"] {
+            assert!(array_ids(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn jobs_default_to_the_cpus_slurm_gave_the_task() {
+        assert_eq!(jobs(Some(3), &Vars(vec![("SLURM_CPUS_PER_TASK", "1")])).unwrap(), 3);
+        assert_eq!(jobs(None, &Vars(vec![("SLURM_CPUS_PER_TASK", "1")])).unwrap(), 1);
+        assert!(jobs(None, &Vars(vec![("SLURM_CPUS_PER_TASK", "0")])).is_err());
+        assert!(jobs(Some(0), &Vars(vec![])).is_err());
+        assert!(jobs(None, &Vars(vec![])).unwrap() >= 1);
     }
 }
 
