@@ -14,7 +14,7 @@ use crate::progress;
 use crate::rundir::{self, CsvLog, RUNS};
 use crate::state;
 use crate::training::{drive, exit_stopped, Ending, RunReporter};
-use crate::usage::{arg_error, Usage};
+use crate::usage::{checkpoint_error, Usage};
 
 /// Arguments of `chrono eval`.
 #[derive(clap::Args, Debug)]
@@ -104,6 +104,11 @@ pub fn run(a: Args) -> Result<()> {
         }
     };
     if let Some(p) = &checkpoint {
+        if p.is_dir() {
+            let hint = p.join(CHECKPOINT);
+            let hint = if hint.is_file() { format!(": pass {}", hint.display()) } else { String::new() };
+            return Err(Usage(format!("--checkpoint {}: is a directory, not a checkpoint file{hint}", p.display())).into());
+        }
         if !p.is_file() {
             return Err(Usage(format!("--checkpoint {}: no such file", p.display())).into());
         }
@@ -112,32 +117,24 @@ pub fn run(a: Args) -> Result<()> {
     let cfg_path = a.config.clone().or_else(|| {
         checkpoint.as_ref().and_then(|c| c.parent()).map(|d| d.join("config.toml")).filter(|p| p.is_file())
     });
-    let mut sets = a.sets.clone();
+    // Flags are overrides too, named as the user typed them in an error.
     // The fine-tuning run's seed is its own, not the pre-training's.
-    sets.push(format!("run.seed={}", a.seed.unwrap_or(DEFAULT_SEED)));
-    sets.push(format!("tasks.task={task}"));
+    let seed = a.seed.unwrap_or(DEFAULT_SEED);
+    let mut flags = vec![(format!("--seed {seed}"), format!("run.seed={seed}"))];
+    flags.push((format!("--task {task}"), format!("tasks.task={task}")));
     if let Some(e) = a.episodes {
-        sets.push(format!("finetune.episodes={e}"));
+        flags.push((format!("--episodes {e}"), format!("finetune.episodes={e}")));
     }
     if let Some(e) = a.eval_every {
-        sets.push(format!("finetune.eval-every={e}"));
+        flags.push((format!("--eval-every {e}"), format!("finetune.eval-every={e}")));
     }
     if let Some(n) = a.checkpoint_every {
-        sets.push(format!("finetune.checkpoint-every={n}"));
+        flags.push((format!("--checkpoint-every {n}"), format!("finetune.checkpoint-every={n}")));
     }
     let r = match &cfg_path {
-        Some(p) => config::load(p, &sets),
-        None => config::parse("(defaults)", "", &sets),
-    }
-    .map_err(|e| {
-        // A bad --task is the user's argument, not the config's.
-        let msg = format!("{e:#}");
-        if msg.contains("tasks.task = ") {
-            arg_error("task", msg.split("tasks.").nth(1).unwrap_or(&msg))
-        } else {
-            e
-        }
-    })?
+        Some(p) => config::load_with_flags(p, &a.sets, &flags),
+        None => config::parse_with_flags("(defaults)", "", &a.sets, &flags),
+    }?
     .for_finetuning();
     let seed = r.cfg.run.seed.expect("seed set above");
     let n = r.cfg.env.agents;
@@ -159,7 +156,7 @@ pub fn run(a: Args) -> Result<()> {
                     .into());
                 }
             }
-            Maddpg::load(&r.cfg.maddpg, p, n, env.obs_dim()).with_context(|| format!("--checkpoint {}", p.display()))?
+            Maddpg::load(&r.cfg.maddpg, p, n, env.obs_dim()).map_err(|e| checkpoint_error("--checkpoint", e))?
         }
         None => r.cfg.maddpg.init(n, env.obs_dim(), &mut stream(seed, Stream::Init, 0))?,
     };

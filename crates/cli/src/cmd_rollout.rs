@@ -2,7 +2,7 @@
 use std::io::Write;
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use chrono_env::{
     Env, EnvConfig, Flow, Observer, OrderContext, Policy, RandomPolicy, Rollout, ScenarioParams, ScriptedPolicy, Task,
     Transition, ZeroPolicy,
@@ -12,7 +12,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::atomic;
 use crate::signals;
-use crate::usage::{arg_error, Usage};
+use crate::usage::{arg_error, checkpoint_error, Usage};
 
 /// Arguments of `chrono rollout`.
 #[derive(clap::Args, Debug)]
@@ -140,7 +140,7 @@ pub fn named_policy(name: &str, env: &Env) -> Result<Box<dyn Policy>> {
             Box::new(ScriptedPolicy::order_free(task, &env.config().scenario)?)
         }
         path if std::path::Path::new(path).is_file() => {
-            let (n, d, h) = chrono_maddpg::read_dims(path).with_context(|| format!("--policy {path}"))?;
+            let (n, d, h) = chrono_maddpg::read_dims(path).map_err(|e| checkpoint_error("--policy", e))?;
             if n != task.n_agents() {
                 return Err(Usage(format!(
                     "--policy {path}: the checkpoint has {n} agents, the rollout {} (use --agents {n})",
@@ -170,7 +170,7 @@ pub fn named_policy(name: &str, env: &Env) -> Result<Box<dyn Policy>> {
                 .into());
             }
             let mut p =
-                chrono_maddpg::Checkpoint::load_actors(path, n, d, h).with_context(|| format!("--policy {path}"))?;
+                chrono_maddpg::Checkpoint::load_actors(path, n, d, h).map_err(|e| checkpoint_error("--policy", e))?;
             p.set_noise_std(0.0);
             Box::new(p)
         }

@@ -114,21 +114,22 @@ pub fn run(a: Args) -> Result<()> {
         return resume(&dir, &a);
     }
     let config = a.config.clone().context("--config or --resume is required")?;
-    let mut sets = a.sets.clone();
+    // Flags are overrides too, named as the user typed them in an error.
+    let mut flags: Vec<(String, String)> = Vec::new();
     if let Some(s) = a.seed {
-        sets.push(format!("run.seed={s}"));
+        flags.push((format!("--seed {s}"), format!("run.seed={s}")));
     }
     if let Some(e) = a.episodes {
-        sets.push(format!("train.episodes={e}"));
+        flags.push((format!("--episodes {e}"), format!("train.episodes={e}")));
     }
     if let Some(e) = a.epochs {
-        sets.push(format!("pretrain.epochs={e}"));
+        flags.push((format!("--epochs {e}"), format!("pretrain.epochs={e}")));
     }
     if let Some(n) = a.checkpoint_every {
-        sets.push(format!("train.checkpoint-every={n}"));
-        sets.push(format!("pretrain.checkpoint-every={n}"));
+        flags.push((format!("--checkpoint-every {n}"), format!("train.checkpoint-every={n}")));
+        flags.push((format!("--checkpoint-every {n}"), format!("pretrain.checkpoint-every={n}")));
     }
-    let mut r = config::load(&config, &sets)?;
+    let mut r = config::load_with_flags(&config, &a.sets, &flags)?;
     let seed = *r.cfg.run.seed.get_or_insert_with(rundir::fresh_seed);
     let name = r.cfg.run.name.clone().unwrap_or_else(|| {
         config.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into())

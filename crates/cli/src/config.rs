@@ -133,13 +133,26 @@ fn line_of(text: &str, offset: usize) -> usize {
 
 /// Parse `text` (from `path`) with `--set` overrides applied, then validate.
 pub fn load(path: &Path, sets: &[String]) -> Result<Resolved> {
+    load_with_flags(path, sets, &[])
+}
+
+/// [`load`], with overrides that come from a command's own flags: `(flag, set)`, e.g.
+/// `("--episodes 0", "train.episodes=0")`, applied after `sets`. An error in a value that an
+/// override gave names that override (`--set env.beta=-1: ...`, `--episodes 0: ...`), not the
+/// config file.
+pub fn load_with_flags(path: &Path, sets: &[String], flags: &[(String, String)]) -> Result<Resolved> {
     let name = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| Usage(format!("--config {name}: cannot read: {e}")))?;
-    parse(&name, &text, sets)
+    parse_with_flags(&name, &text, sets, flags)
 }
 
 /// Parse and validate a config text; `name` is used in errors.
 pub fn parse(name: &str, text: &str, sets: &[String]) -> Result<Resolved> {
+    parse_with_flags(name, text, sets, &[])
+}
+
+/// [`parse`] with flag overrides (see [`load_with_flags`]).
+pub fn parse_with_flags(name: &str, text: &str, sets: &[String], flags: &[(String, String)]) -> Result<Resolved> {
     let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
         let line = e.span().map(|s| format!(":{}", line_of(text, s.start))).unwrap_or_default();
         Usage(format!("{name}{line}: {}", e.message().trim()))
@@ -149,36 +162,82 @@ pub fn parse(name: &str, text: &str, sets: &[String]) -> Result<Resolved> {
         let line = e.span().map(|s| format!(":{}", line_of(text, s.start))).unwrap_or_default();
         return Err(Usage(format!("{name}{line}: {}", explain(e.message()))).into());
     }
-    // One override at a time, so that a bad value is reported with the `--set` that gave it
+    // Every override with where it came from.
+    let overrides: Vec<(String, &str)> =
+        sets.iter().map(|s| (format!("--set {s}"), s.as_str())).chain(flags.iter().map(|(f, s)| (f.clone(), s.as_str()))).collect();
+    // One override at a time, so that a bad value is reported with the override that gave it
     // (serde's message for a bad enum value names neither the key nor the line).
-    for s in sets {
-        apply_set(&mut table, s)?;
+    for (origin, s) in &overrides {
+        apply_set(&mut table, s).map_err(|e| Usage(format!("{origin}: {e}")))?;
         if let Err(e) = Config::deserialize(toml::Value::Table(table.clone())) {
-            return Err(Usage(format!("{name} with --set {s}: {}", explain(e.message()))).into());
+            return Err(Usage(format!("{origin}: {}", explain(e.message()))).into());
         }
     }
     let cfg: Config = Config::deserialize(toml::Value::Table(table))
         .map_err(|e| Usage(format!("{name} with --set: {}", explain(e.message()))))?;
-    resolve(name, cfg)
+    resolve(name, cfg).map_err(|e| blame_override(e, name, &overrides))
 }
 
-/// One line, with a "did you mean" for a misspelled key.
-fn explain(message: &str) -> String {
-    let msg = message.trim().replace('\n', " ");
-    // serde: "unknown field `betta`, expected one of `agents`, `beta`, ..."
-    let Some(rest) = msg.strip_prefix("unknown field `") else { return msg };
-    let Some((bad, expected)) = rest.split_once('`') else { return msg };
-    let best = expected
-        .split('`')
-        .skip(1)
-        .step_by(2)
+/// The key of a dotted `--set` (`-` and `_` alike, as the schema reads both).
+fn set_key(set: &str) -> String {
+    set.split_once('=').map_or(set, |(k, _)| k).trim().replace('_', "-")
+}
+
+/// A validation error `NAME: KEY = VALUE: why` about a key an override set: `ORIGIN: why`.
+fn blame_override(e: anyhow::Error, name: &str, overrides: &[(String, &str)]) -> anyhow::Error {
+    let msg = e.to_string();
+    let Some(body) = msg.strip_prefix(&format!("{name}: ")) else { return e };
+    let Some((key, rest)) = body.split_once(" = ") else { return e };
+    let key = key.replace('_', "-");
+    match overrides.iter().rev().find(|(_, s)| set_key(s) == key) {
+        Some((origin, _)) => {
+            // `rest` is `VALUE: why`; the override already shows the value.
+            let explained = explain(rest);
+            let why = explained.split_once(": ").map_or(explained.as_str(), |(_, why)| why);
+            Usage(format!("{origin}: {why}")).into()
+        }
+        None => Usage(explain(&msg)).into(),
+    }
+}
+
+/// The candidate nearest `bad`, if near enough to be a typo.
+fn nearest<'a>(bad: &str, candidates: impl Iterator<Item = &'a str>) -> Option<&'a str> {
+    candidates
         .map(|cand| (edit_distance(bad, cand), cand))
         .min()
-        .filter(|(d, cand)| *d <= (cand.len() / 3).max(2));
-    match best {
-        Some((_, cand)) => format!("{msg} (did you mean `{cand}`?)"),
-        None => msg,
+        .filter(|(d, cand)| *d > 0 && *d <= (cand.len() / 3).max(2))
+        .map(|(_, c)| c)
+}
+
+/// One line, with a "did you mean" for a misspelled key or value, and a section named as a
+/// table rather than by its Rust type.
+pub(crate) fn explain(message: &str) -> String {
+    let msg = message.trim().replace('\n', " ");
+    // serde: "invalid type: integer `3`, expected struct EnvSection"
+    if let Some((head, ty)) = msg.split_once(", expected struct ") {
+        if ty.ends_with("Section") || ty.ends_with("Config") || ty == "Schedule" {
+            return format!("{head}, expected a table of keys");
+        }
     }
+    // serde: "unknown field `betta`, expected one of `agents`, `beta`, ..." and the same for
+    // an enum's "unknown variant `PD`, expected one of `none`, `pd`, ...".
+    for prefix in ["unknown field `", "unknown variant `"] {
+        if let Some(rest) = msg.strip_prefix(prefix) {
+            let Some((bad, expected)) = rest.split_once('`') else { return msg };
+            return match nearest(bad, expected.split('`').skip(1).step_by(2)) {
+                Some(cand) => format!("{msg} (did you mean `{cand}`?)"),
+                None => msg,
+            };
+        }
+    }
+    // chrono's own: `"orcale": must be one of none, inferred, oracle`.
+    if let Some((value, list)) = msg.split_once(": must be one of ") {
+        let bad = value.rsplit(' ').next().unwrap_or(value).trim_matches('"');
+        if let Some(cand) = nearest(bad, list.split(", ")) {
+            return format!("{msg} (did you mean \"{cand}\"?)");
+        }
+    }
+    msg
 }
 
 /// Levenshtein distance (keys are short).
@@ -198,15 +257,10 @@ fn edit_distance(a: &str, b: &str) -> usize {
 /// `--set a.b=value`: the value is TOML (`3`, `1.5`, `true`, `[0, 1]`, `"x"`), or else a string.
 fn apply_set(table: &mut toml::Table, set: &str) -> Result<()> {
     let (key, raw) =
-        set.split_once('=').ok_or_else(|| Usage(format!("--set {set}: must be KEY=VALUE, e.g. env.beta=1.5")))?;
+        set.split_once('=').ok_or_else(|| Usage("must be KEY=VALUE, e.g. env.beta=1.5".to_string()))?;
     let key = key.trim();
     if raw.trim().parse::<u64>().is_ok_and(|v| v > i64::MAX as u64) {
-        return Err(Usage(format!(
-            "{key} = {}: must be at most {} (TOML integers are signed 64-bit)",
-            raw.trim(),
-            i64::MAX
-        ))
-        .into());
+        return Err(Usage(format!("must be at most {} (TOML integers are signed 64-bit)", i64::MAX)).into());
     }
     let value = match format!("v = {raw}").parse::<toml::Table>() {
         Ok(mut t) => t.remove("v").expect("parsed"),
@@ -214,12 +268,24 @@ fn apply_set(table: &mut toml::Table, set: &str) -> Result<()> {
     };
     let parts: Vec<&str> = key.split('.').collect();
     if parts.iter().any(|p| p.is_empty()) {
-        return Err(Usage(format!("--set {set}: empty key part")).into());
+        return Err(Usage("empty key part".to_string()).into());
+    }
+    // `--set env=3`: a whole section replaced by a value.
+    if !value.is_table() {
+        let defaults = toml::Table::try_from(Config::default()).unwrap_or_default();
+        let mut at = Some(&defaults);
+        for p in &parts[..parts.len() - 1] {
+            at = at.and_then(|t| t.get(*p)).and_then(|v| v.as_table());
+        }
+        if let Some(section) = at.and_then(|t| t.get(parts[parts.len() - 1])).and_then(|v| v.as_table()) {
+            let example = section.keys().next().map(|k| format!(", e.g. --set {key}.{k}=...")).unwrap_or_default();
+            return Err(Usage(format!("`{key}` is a section of keys, not a value; set one of its keys{example}")).into());
+        }
     }
     let mut t = table;
     for p in &parts[..parts.len() - 1] {
         let entry = t.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        t = entry.as_table_mut().ok_or_else(|| Usage(format!("--set {set}: {p} is not a table")))?;
+        t = entry.as_table_mut().ok_or_else(|| Usage(format!("{p} is not a table")))?;
     }
     let last = parts[parts.len() - 1];
     // A run directory from before the kebab-case keys may spell this key with underscores.
@@ -328,13 +394,16 @@ mod tests {
         let r = parse("x.toml", "[maddpg]\nactor_lr = 0.01\n", &["maddpg.actor-lr=0.001".into()]).unwrap();
         assert_eq!(r.cfg.maddpg.actor_lr, 0.001);
         let e = parse("x.toml", "", &["run.seed=18446744073709551615".into()]).unwrap_err().to_string();
-        assert!(e.contains("run.seed = 18446744073709551615: must be at most 9223372036854775807"), "{e}");
+        assert_eq!(
+            e,
+            "--set run.seed=18446744073709551615: must be at most 9223372036854775807 (TOML integers are signed 64-bit)"
+        );
         // A bad enum value names the --set that gave it (serde's message names no key).
         let sets = ["env.beta=2".to_string(), "maddpg.actor-prior=PD".into(), "env.agents=4".into()];
         let e = parse("x.toml", "", &sets).unwrap_err().to_string();
         assert_eq!(
             e,
-            "x.toml with --set maddpg.actor-prior=PD: unknown variant `PD`, expected one of `none`, `pd`, `scripted`, `scripted-exact`"
+            "--set maddpg.actor-prior=PD: unknown variant `PD`, expected one of `none`, `pd`, `scripted`, `scripted-exact` (did you mean `pd`?)"
         );
         let r = parse("x.toml", "", &["maddpg.actor-prior=pd".into()]).unwrap();
         assert_eq!(r.cfg.maddpg.actor_prior, chrono_maddpg::ActorPrior::Pd);
@@ -342,7 +411,7 @@ mod tests {
         assert!(e.starts_with("x.toml:2: unknown variant `PD`"), "{e}");
         // The scripted prior holds back at the context's wait distance: no context, an error.
         let e = parse("x.toml", "", &["maddpg.actor-prior=scripted".into()]).unwrap_err().to_string();
-        assert!(e.starts_with("x.toml: maddpg.actor-prior = \"scripted\"") && e.contains("env.context"), "{e}");
+        assert!(e.starts_with("--set maddpg.actor-prior=scripted: holds agents back") && e.contains("env.context"), "{e}");
         let sets = [
             "maddpg.actor-prior=scripted".into(),
             "env.context=inferred".into(),
@@ -352,6 +421,24 @@ mod tests {
         assert_eq!(r.cfg.maddpg.actor_output_init, chrono_maddpg::ActorOutputInit::Zero);
         let e = parse("x.toml", "", &["maddpg.actor-output-init=zeros".into()]).unwrap_err().to_string();
         assert!(e.contains("--set maddpg.actor-output-init=zeros: unknown variant `zeros`"), "{e}");
+    }
+
+    #[test]
+    fn an_error_in_an_override_names_the_override_not_the_file() {
+        let e = parse("x.toml", "", &["env.beta=-1".into()]).unwrap_err().to_string();
+        assert_eq!(e, "--set env.beta=-1: must be a finite number >= 0");
+        let flags = [("--episodes 0".to_string(), "train.episodes=0".to_string())];
+        let e = parse_with_flags("x.toml", "", &[], &flags).unwrap_err().to_string();
+        assert_eq!(e, "--episodes 0: must be at least 1");
+        // The file's own bad value still names the file.
+        let e = parse("x.toml", "[env]\nbeta = -1.0\n", &["env.agents=3".into()]).unwrap_err().to_string();
+        assert_eq!(e, "x.toml: env.beta = -1: must be a finite number >= 0");
+        let e = parse("x.toml", "", &["env=3".into()]).unwrap_err().to_string();
+        assert!(e.starts_with("--set env=3: `env` is a section of keys, not a value; set one of its keys, e.g. --set env."), "{e}");
+        let e = err("env = 3\n");
+        assert!(e.ends_with("expected a table of keys"), "{e}");
+        let e = parse("x.toml", "", &["env.context=orcale".into()]).unwrap_err().to_string();
+        assert_eq!(e, "--set env.context=orcale: must be one of none, inferred, oracle (did you mean \"oracle\"?)");
     }
 
     #[test]

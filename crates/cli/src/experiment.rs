@@ -62,7 +62,7 @@ pub fn load(path: &Path) -> Result<ExperimentConfig> {
     let name = path.display();
     let text = std::fs::read_to_string(path).map_err(|e| Usage(format!("--config {name}: cannot read: {e}")))?;
     let f: File =
-        toml::from_str(&text).map_err(|e| Usage(format!("{name}: {}", e.message().trim().replace('\n', " "))))?;
+        toml::from_str(&text).map_err(|e| Usage(format!("{name}: {}", crate::config::explain(e.message()))))?;
     let mut c = f.experiment;
     if c.seeds == 0 {
         return Err(Usage(format!("{name}: experiment.seeds = 0: must be at least 1")).into());
@@ -228,7 +228,7 @@ pub fn shard(arg: Option<&str>, array: Option<&str>, env: &dyn Env) -> Result<Op
         let (i, n) = s.split_once('/').ok_or_else(|| Usage(format!("--shard {s}: must be i/n, e.g. 0/4")))?;
         return parse("--shard", i, n).map(Some);
     }
-    if let Some(id) = env.var("SLURM_ARRAY_TASK_ID") {
+    if env.var("SLURM_ARRAY_TASK_ID").is_some() {
         let num = |k: &str| -> Result<Option<u64>> {
             match env.var(k) {
                 None => Ok(None),

@@ -22,3 +22,19 @@ pub fn arg_error(arg: &str, e: impl std::fmt::Display) -> anyhow::Error {
     };
     Usage(msg).into()
 }
+
+/// A checkpoint the user named with `flag` (`--checkpoint`, `--policy`) that does not load: a
+/// wrong, corrupt or non-finite file is theirs to replace (exit 2); a failed read is I/O (1).
+/// The library's message already names the file ("checkpoint PATH: ..."): the flag replaces
+/// the word instead of repeating the path.
+pub fn checkpoint_error(flag: &str, e: chrono_maddpg::Error) -> anyhow::Error {
+    let msg = e.to_string();
+    let msg = match msg.strip_prefix("checkpoint ") {
+        Some(rest) => format!("{flag} {rest}"),
+        None => format!("{flag}: {msg}"),
+    };
+    match e {
+        chrono_maddpg::Error::CheckpointIo { .. } | chrono_maddpg::Error::Candle(_) => anyhow::anyhow!(msg),
+        _ => Usage(msg).into(),
+    }
+}
