@@ -146,12 +146,8 @@ pub fn load_with_flags(path: &Path, sets: &[String], flags: &[(String, String)])
     parse_with_flags(&name, &text, sets, flags)
 }
 
-/// Parse and validate a config text; `name` is used in errors.
-pub fn parse(name: &str, text: &str, sets: &[String]) -> Result<Resolved> {
-    parse_with_flags(name, text, sets, &[])
-}
-
-/// [`parse`] with flag overrides (see [`load_with_flags`]).
+/// Parse and validate a config text with `--set` overrides and flag overrides (see
+/// [`load_with_flags`]); `name` is used in errors.
 pub fn parse_with_flags(name: &str, text: &str, sets: &[String], flags: &[(String, String)]) -> Result<Resolved> {
     let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
         let line = e.span().map(|s| format!(":{}", line_of(text, s.start))).unwrap_or_default();
@@ -362,6 +358,10 @@ fn resolve(name: &str, cfg: Config) -> Result<Resolved> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn parse(name: &str, text: &str, sets: &[String]) -> Result<Resolved> {
+        parse_with_flags(name, text, sets, &[])
+    }
 
     fn err(text: &str) -> String {
         parse("x.toml", text, &[]).unwrap_err().to_string()

@@ -1,0 +1,492 @@
+//! Fault injection through the real binary: what a hostile user, a batch scheduler or a full
+//! disk does to a run, and what must hold afterwards.
+//!
+//! - two writers racing for one run directory: one wins, the other is refused and changes no
+//!   byte of the winner's files; two `--resume` of one run: the same;
+//! - `kill -9` at several points of a checkpointing run: resume gives the uninterrupted run;
+//! - SIGINT to a `chrono experiment`'s own PID: it exits 130 with no run left running, and a
+//!   re-run finishes with every CSV and checkpoint of an uninterrupted experiment;
+//! - `--out` onto a symlink, a FIFO and a directory; SIGINT during a long rollout;
+//! - a full small file system (a tmpfs, where it can be mounted: skipped with the reason
+//!   printed otherwise): one clean error, no temp file left, resume after space is freed;
+//! - the messages for bad input: each names the flag or key once, with exit 2.
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn cmd(args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_chrono"));
+    c.args(args).env("RAYON_NUM_THREADS", "1").env("CANDLE_NUM_THREADS", "1").stdin(Stdio::null());
+    c
+}
+
+fn chrono(args: &[&str]) -> Output {
+    cmd(args).output().expect("run chrono")
+}
+
+fn spawn(args: &[&str]) -> Child {
+    cmd(args).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("start chrono")
+}
+
+fn ok(args: &[&str]) -> Output {
+    let o = chrono(args);
+    assert!(o.status.success(), "chrono {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("chrono-faults-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Send `sig` (`INT`, `TERM`) to `pid` with the system's `kill`.
+fn signal(pid: u32, sig: &str) {
+    let st = Command::new("kill").args([&format!("-{sig}"), &pid.to_string()]).status().expect("kill");
+    assert!(st.success(), "kill -{sig} {pid}");
+}
+
+/// A single-task run of 40 episodes with a state every 2.
+const TINY: &str = r#"
+[run]
+kind = "maddpg"
+[tasks]
+task = 4
+[train]
+episodes = 40
+eval-every = 4
+checkpoint-every = 2
+[schedule]
+warmup = 64
+update-every = 5
+[eval]
+episodes = 3
+[maddpg]
+batch-size = 32
+hidden = 16
+"#;
+
+fn tiny_cfg(d: &Path) -> PathBuf {
+    let p = d.join("tiny.toml");
+    std::fs::write(&p, TINY).unwrap();
+    p
+}
+
+/// A CSV without its wall-clock column (the 4th), the only field that differs between runs.
+fn without_wall(path: &Path) -> String {
+    let csv = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    csv.lines()
+        .map(|l| l.split(',').enumerate().filter(|(i, _)| *i != 3).map(|(_, f)| f).collect::<Vec<_>>().join(","))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+fn assert_same_run(a: &Path, b: &Path, csv: &str) {
+    assert_eq!(without_wall(&a.join(csv)), without_wall(&b.join(csv)), "{csv} of {} and {}", a.display(), b.display());
+    let ck = |d: &Path| std::fs::read(d.join("checkpoint.safetensors")).unwrap();
+    assert!(ck(a) == ck(b), "checkpoints of {} and {} differ", a.display(), b.display());
+}
+
+/// Every file under `dir`, relative, sorted (symlinks not followed).
+fn tree(dir: &Path) -> Vec<String> {
+    fn walk(root: &Path, d: &Path, out: &mut Vec<String>) {
+        for e in std::fs::read_dir(d).into_iter().flatten().flatten() {
+            let p = e.path();
+            if e.file_type().is_ok_and(|t| t.is_dir()) {
+                walk(root, &p, out);
+            } else {
+                out.push(p.strip_prefix(root).unwrap().display().to_string());
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(dir, dir, &mut out);
+    out.sort();
+    out
+}
+
+/// Temp files (`.NAME.tmp-...`, a state's `.state-N.tmp-...`) anywhere under `dir`.
+fn temps(dir: &Path) -> Vec<String> {
+    tree(dir).into_iter().filter(|f| f.split('/').any(|c| c.starts_with('.') && c.contains(".tmp"))).collect()
+}
+
+#[test]
+fn two_writers_racing_for_one_directory_never_mix() {
+    let d = tmp("race");
+    let cfg = tiny_cfg(&d);
+    // The run each seed gives alone.
+    for seed in ["1", "2"] {
+        ok(&["train", "--config", s(&cfg), "--seed", seed, "--out", s(&d.join(format!("alone{seed}")))]);
+    }
+    for round in 0..6 {
+        let out = d.join(format!("r{round}"));
+        let a = spawn(&["train", "--config", s(&cfg), "--seed", "1", "--out", s(&out)]);
+        let b = spawn(&["train", "--config", s(&cfg), "--seed", "2", "--out", s(&out)]);
+        let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
+        let (win, lose, seed) = match (a.status.success(), b.status.success()) {
+            (true, false) => (&a, &b, "1"),
+            (false, true) => (&b, &a, "2"),
+            _ => panic!("round {round}: exactly one must win:\n{}\n{}", stderr(&a), stderr(&b)),
+        };
+        assert!(win.status.success());
+        assert_eq!(lose.status.code(), Some(2), "round {round}: {}", stderr(lose));
+        let why = stderr(lose);
+        assert!(why.contains("in use by PID") || why.contains("already holds a run"), "round {round}: {why}");
+        assert_eq!(why.trim().lines().count(), 1, "one line: {why}");
+        // The winner's files are exactly those of its run alone.
+        assert_same_run(&out, &d.join(format!("alone{seed}")), "train.csv");
+        let cfg_text = std::fs::read_to_string(out.join("config.toml")).unwrap();
+        assert!(cfg_text.contains(&format!("seed = {seed}\n")), "round {round}: config.toml of seed {seed}");
+        assert!(temps(&out).is_empty() && !out.join("run.lock").exists(), "{:?}", tree(&out));
+    }
+}
+
+#[test]
+fn two_resumes_of_one_run_and_a_changed_config() {
+    let d = tmp("resume2");
+    let cfg = tiny_cfg(&d);
+    let whole = d.join("whole");
+    ok(&["train", "--config", s(&cfg), "--seed", "3", "--out", s(&whole), "--episodes", "120"]);
+    let run = d.join("run");
+    let o = chrono(&["train", "--config", s(&cfg), "--seed", "3", "--out", s(&run), "--episodes", "120", "--stop-after", "6"]);
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    // A config.toml edited by hand is refused, naming the key; put back, it resumes.
+    let cfg_file = run.join("config.toml");
+    let original = std::fs::read_to_string(&cfg_file).unwrap();
+    std::fs::write(&cfg_file, original.replace("beta = 1.0", "beta = 2.0")).unwrap();
+    let o = chrono(&["train", "--resume", s(&run)]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("config.toml was changed after the run started: env.beta = 2.0 (was 1.0)"), "{e}");
+    std::fs::write(&cfg_file, &original).unwrap();
+    // Two resumes at once: each finishes the run or is refused naming the holder; never both write.
+    let a = spawn(&["train", "--resume", s(&run)]);
+    let b = spawn(&["train", "--resume", s(&run)]);
+    let outs = [a.wait_with_output().unwrap(), b.wait_with_output().unwrap()];
+    let refused = outs.iter().filter(|o| !o.status.success()).count();
+    for o in &outs {
+        let e = stderr(o);
+        assert!(
+            o.status.success() || (o.status.code() == Some(2) && e.contains("in use by PID")),
+            "{e}"
+        );
+        assert!(!e.contains("Directory not empty") && !e.contains("cannot remove"), "{e}");
+    }
+    assert!(refused <= 1);
+    assert_same_run(&run, &whole, "train.csv");
+    assert!(temps(&run).is_empty() && !run.join("state").exists(), "{:?}", tree(&run));
+}
+
+#[test]
+fn kill_9_at_several_points_then_resume_equals_the_uninterrupted_run() {
+    let d = tmp("kill9");
+    let cfg = tiny_cfg(&d);
+    let args = |out: &Path| -> Vec<String> {
+        ["train", "--config", s(&cfg), "--seed", "4", "--episodes", "80", "--checkpoint-every", "1", "--out", s(out)]
+            .map(String::from)
+            .to_vec()
+    };
+    let whole = d.join("whole");
+    let t0 = Instant::now();
+    ok(&args(&whole).iter().map(String::as_str).collect::<Vec<_>>());
+    let span = t0.elapsed();
+    // Kill points spread over the run's length (and one almost at once, before the first state).
+    for (k, frac) in [0.05, 0.4, 0.8].into_iter().enumerate() {
+        let run = d.join(format!("k{k}"));
+        let a = args(&run);
+        let mut child = spawn(&a.iter().map(String::as_str).collect::<Vec<_>>());
+        std::thread::sleep(span.mul_f64(frac));
+        let _ = child.kill();
+        let _ = child.wait();
+        if !run.join("train.csv").exists() {
+            // Killed before the run had its CSV: nothing to resume; start it again (what
+            // `chrono experiment` does with such a directory).
+            let _ = std::fs::remove_dir_all(&run);
+            ok(&a.iter().map(String::as_str).collect::<Vec<_>>());
+        } else {
+            let o = chrono(&["train", "--resume", s(&run)]);
+            assert!(o.status.success(), "kill point {k}: {}", stderr(&o));
+        }
+        assert_same_run(&run, &whole, "train.csv");
+        assert!(temps(&run).is_empty() && !run.join("run.lock").exists(), "kill point {k}: {:?}", tree(&run));
+    }
+}
+
+/// A tiny protocol: one seed, META and DR pre-training long enough to be interrupted, three
+/// fine-tunings on one test task.
+fn tiny_experiment(d: &Path, epochs: u64) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs");
+    for f in ["meta.toml", "dr.toml"] {
+        std::fs::copy(root.join(f), d.join(f)).unwrap();
+    }
+    let p = d.join("tiny-exp.toml");
+    std::fs::write(
+        &p,
+        format!(
+            r#"[experiment]
+name = "tiny"
+seeds = 1
+test-tasks = [4]
+set = ["pretrain.epochs={epochs}", "pretrain.eval-every=2", "pretrain.checkpoint-every=1", "schedule.warmup=32", "maddpg.batch-size=16", "maddpg.hidden=8", "eval.episodes=3"]
+finetune-set = ["finetune.episodes=4", "finetune.eval-every=2"]
+table-steps = [0, 50, 100]
+"#
+        ),
+    )
+    .unwrap();
+    p
+}
+
+/// PIDs of processes whose command line mentions `needle`.
+fn processes_mentioning(needle: &str) -> Vec<u32> {
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .flatten()
+        .filter_map(|e| {
+            let pid: u32 = e.file_name().to_str()?.parse().ok()?;
+            let cmdline = std::fs::read(e.path().join("cmdline")).ok()?;
+            String::from_utf8_lossy(&cmdline).contains(needle).then_some(pid)
+        })
+        .collect()
+}
+
+#[test]
+fn sigint_to_an_experiment_stops_its_runs_and_a_rerun_matches() {
+    let d = tmp("expsig");
+    let cfg = tiny_experiment(&d, 16);
+    let whole = d.join("whole");
+    ok(&["experiment", "--config", s(&cfg), "--out", s(&whole), "--jobs", "1"]);
+    let out = d.join("stopped");
+    let mut exp = spawn(&["experiment", "--config", s(&cfg), "--out", s(&out), "--jobs", "1"]);
+    // Wait until the first pre-training has saved a state, then interrupt the experiment only.
+    let t0 = Instant::now();
+    while !out.join("pretrain/meta/s1/state").is_dir() {
+        assert!(t0.elapsed() < Duration::from_secs(60), "the first run never saved a state");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    signal(exp.id(), "INT");
+    let st = exp.wait().unwrap();
+    let mut err = String::new();
+    std::io::Read::read_to_string(exp.stderr.as_mut().unwrap(), &mut err).unwrap();
+    assert_eq!(st.code(), Some(130), "{err}");
+    assert!(err.contains("stopped with their state saved"), "{err}");
+    assert!(processes_mentioning(s(&out)).is_empty(), "a run is still running after the experiment exited");
+    let finished = tree(&out).iter().filter(|f| f.ends_with("checkpoint.safetensors")).count();
+    assert!(finished < 5, "the experiment stopped before its end");
+    let o = ok(&["experiment", "--config", s(&cfg), "--out", s(&out), "--jobs", "1"]);
+    assert!(stderr(&o).contains(&format!("{finished} already finished")), "{}", stderr(&o));
+    // Every run equals the uninterrupted experiment's.
+    let runs: Vec<String> = tree(&whole).into_iter().filter(|f| f.ends_with("checkpoint.safetensors")).collect();
+    assert_eq!(runs.len(), 5, "{runs:?}");
+    for ck in runs {
+        let run = Path::new(&ck).parent().unwrap();
+        let csv = if ck.starts_with("pretrain") { "train.csv".to_string() } else { "eval-task4.csv".to_string() };
+        assert_same_run(&whole.join(run), &out.join(run), &csv);
+    }
+}
+
+#[test]
+fn out_onto_a_symlink_a_fifo_and_a_directory() {
+    let d = tmp("out");
+    let rollout = |out: &Path| chrono(&["rollout", "--task", "4", "--seed", "1", "--episodes", "3", "--policy", "scripted", "--out", s(out)]);
+    let plain = d.join("plain.csv");
+    assert!(rollout(&plain).status.success());
+    let expected = std::fs::read(&plain).unwrap();
+    // A symlink: its target is written, the link stays.
+    let real = d.join("real.csv");
+    std::fs::write(&real, b"old").unwrap();
+    std::os::unix::fs::symlink(&real, d.join("link.csv")).unwrap();
+    assert!(rollout(&d.join("link.csv")).status.success());
+    assert!(std::fs::symlink_metadata(d.join("link.csv")).unwrap().file_type().is_symlink());
+    assert_eq!(std::fs::read(&real).unwrap(), expected);
+    // A symlink to nothing: refused, the link kept.
+    std::os::unix::fs::symlink(d.join("nowhere"), d.join("dangling.csv")).unwrap();
+    let o = rollout(&d.join("dangling.csv"));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("which does not exist"), "{}", stderr(&o));
+    // A FIFO: written through as a stream, still a FIFO after.
+    let fifo = d.join("fifo");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let reader = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || std::fs::read(fifo).unwrap())
+    };
+    assert!(rollout(&fifo).status.success());
+    assert_eq!(reader.join().unwrap(), expected);
+    use std::os::unix::fs::FileTypeExt;
+    assert!(std::fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo());
+    // A directory: refused with one line, exit 2, nothing left beside it.
+    std::fs::create_dir(d.join("dir")).unwrap();
+    let before = tree(&d);
+    let o = rollout(&d.join("dir"));
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(e.contains("--out") && e.contains("is a directory") && e.trim().lines().count() == 1, "{e}");
+    assert_eq!(tree(&d), before);
+    // The same rule for the other writers of one file.
+    let o = chrono(&["render", "--task", "4", "--policy", "scripted", "--out", s(&d.join("dir"))]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(tree(&d), before);
+    // /dev/null is a stream: written through, never replaced.
+    assert!(rollout(Path::new("/dev/null")).status.success());
+    assert!(std::fs::metadata("/dev/null").unwrap().file_type().is_char_device());
+}
+
+#[test]
+fn sigint_during_a_long_rollout_removes_its_temp_file() {
+    let d = tmp("rolloutsig");
+    let out = d.join("trace.csv");
+    let mut c = spawn(&["rollout", "--task", "4", "--seed", "1", "--episodes", "10000000", "--policy", "random", "--out", s(&out)]);
+    // Wait until the temp file beside --out has grown, then interrupt.
+    let t0 = Instant::now();
+    while temps(&d).is_empty() {
+        assert!(t0.elapsed() < Duration::from_secs(30), "no temp file appeared");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    signal(c.id(), "INT");
+    let st = c.wait().unwrap();
+    assert_eq!(st.code(), Some(130));
+    assert!(tree(&d).is_empty(), "{:?}", tree(&d));
+}
+
+/// A tmpfs mounted for the test, unmounted when dropped.
+struct Mount(PathBuf);
+
+impl Mount {
+    fn tmpfs(at: &Path, size: &str) -> Result<Mount, String> {
+        std::fs::create_dir_all(at).map_err(|e| e.to_string())?;
+        let o = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs", s(at)])
+            .output()
+            .map_err(|e| format!("mount: {e}"))?;
+        if !o.status.success() {
+            return Err(format!("mount -t tmpfs: {}", String::from_utf8_lossy(&o.stderr).trim()));
+        }
+        Ok(Mount(at.to_path_buf()))
+    }
+    fn resize(&self, size: &str) {
+        let st = Command::new("mount").args(["-o", &format!("remount,size={size}"), s(&self.0)]).status().unwrap();
+        assert!(st.success(), "remount");
+    }
+}
+
+impl Drop for Mount {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+    }
+}
+
+#[test]
+fn a_full_small_file_system_loses_nothing_and_leaves_no_temp_file() {
+    let d = tmp("full");
+    let mnt = d.join("mnt");
+    let m = match Mount::tmpfs(&mnt, "512k") {
+        Ok(m) => m,
+        Err(why) => {
+            println!("skipped: a small file system cannot be made here ({why}); needs root and tmpfs");
+            return;
+        }
+    };
+    let cfg = tiny_cfg(&d);
+    // A rollout larger than the disk: one clean error, --out untouched, no temp file.
+    let o = chrono(&["rollout", "--task", "4", "--seed", "1", "--episodes", "400", "--policy", "random", "--out", s(&mnt.join("t.csv"))]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert_eq!(e.matches("No space left on device").count(), 1, "said once: {e}");
+    assert!(tree(&mnt).is_empty(), "{:?}", tree(&mnt));
+    // A training run that fills it while saving its states.
+    let whole = d.join("whole");
+    let args = |out: &Path| {
+        vec!["train", "--config", s(&cfg), "--seed", "6", "--episodes", "60", "--checkpoint-every", "1", "--out"]
+            .into_iter()
+            .map(String::from)
+            .chain([s(out).to_string()])
+            .collect::<Vec<_>>()
+    };
+    ok(&args(&whole).iter().map(String::as_str).collect::<Vec<_>>());
+    let run = mnt.join("run");
+    let o = chrono(&args(&run).iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(o.status.code(), Some(1), "the disk must fill: {}", stderr(&o));
+    let e = stderr(&o);
+    assert_eq!(e.matches("No space left on device").count(), 1, "said once: {e}");
+    assert!(temps(&mnt).is_empty(), "{:?}", tree(&mnt));
+    // Space freed, the run resumes and is the run that was never stopped.
+    m.resize("64m");
+    let o = chrono(&["train", "--resume", s(&run)]);
+    if o.status.success() {
+        assert_same_run(&run, &whole, "train.csv");
+    } else {
+        // Full before its first state: the directory holds no run to resume.
+        assert!(stderr(&o).contains("no config.toml") || stderr(&o).contains("no saved state"), "{}", stderr(&o));
+    }
+    assert!(temps(&mnt).is_empty(), "{:?}", tree(&mnt));
+}
+
+#[test]
+fn messages_name_what_is_wrong_once_with_exit_2() {
+    let d = tmp("msg");
+    let cfg = tiny_cfg(&d);
+    let fails = |args: &[&str], needle: &str| {
+        let o = chrono(args);
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "chrono {args:?}: {e}");
+        assert!(e.contains(needle), "chrono {args:?}: wanted `{needle}` in: {e}");
+        assert_eq!(e.trim().lines().count(), 1, "one line: {e}");
+        e
+    };
+    // Values from --set and from flags are theirs, not the config file's.
+    fails(&["train", "--config", s(&cfg), "--set", "env.beta=-1"], "error: --set env.beta=-1: must be a finite number >= 0");
+    fails(&["train", "--config", s(&cfg), "--episodes", "0"], "error: --episodes 0: must be at least 1");
+    fails(&["train", "--config", s(&cfg), "--set", "env=3"], "`env` is a section of keys, not a value");
+    fails(&["train", "--config", s(&cfg), "--set", "env.context=orcale"], "(did you mean \"oracle\"?)");
+    fails(&["train", "--config", s(&cfg), "--set", "maddpg.actor-prior=pdd"], "(did you mean `pd`?)");
+    let exp = d.join("exp.toml");
+    std::fs::write(&exp, "[experiment]\nseds = 2\n").unwrap();
+    fails(&["experiment", "--config", s(&exp)], "(did you mean `seeds`?)");
+    // Checkpoints: a directory, a corrupt file (named once, exit 2).
+    let run = d.join("run");
+    ok(&["train", "--config", s(&cfg), "--episodes", "4", "--out", s(&run)]);
+    fails(&["eval", "--task", "5", "--checkpoint", s(&run), "--episodes", "2"], "is a directory, not a checkpoint file: pass");
+    let bad = d.join("bad.safetensors");
+    std::fs::write(&bad, b"not a checkpoint").unwrap();
+    let e = fails(&["eval", "--task", "5", "--checkpoint", s(&bad), "--episodes", "2"], "not a valid safetensors file");
+    assert_eq!(e.matches(s(&bad)).count(), 1, "the path once: {e}");
+    let e = fails(&["rollout", "--task", "4", "--seed", "1", "--policy", s(&bad), "--out", s(&d.join("t.csv"))], "--policy");
+    assert_eq!(e.matches(s(&bad)).count(), 1, "the path once: {e}");
+    // A refused experiment writes nothing.
+    let out = d.join("exp-out");
+    let cfg_exp = tiny_experiment(&d, 2);
+    fails(
+        &["experiment", "--config", s(&cfg_exp), "--out", s(&out), "--pretrained", s(&d.join("nothing"))],
+        "--pretrained",
+    );
+    assert!(!out.exists(), "a refused command left {:?}", tree(&out));
+}
+
+#[test]
+fn report_on_an_unfinished_plan_says_what_is_missing() {
+    let d = tmp("report");
+    let cfg = tiny_experiment(&d, 2);
+    let out = d.join("exp");
+    // Seeds 1 and 2, one shard of two: half the plan.
+    ok(&["experiment", "--config", s(&cfg), "--seeds", "2", "--out", s(&out), "--shard", "0/2", "--jobs", "2"]);
+    let o = chrono(&["report", s(&out)]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("5 of 10 runs are not finished: pretrain/meta/s2, pretrain/dr/s2"), "{e}");
+    assert!(e.contains("--partial"), "{e}");
+    assert!(!out.join("tables.md").exists());
+    let o = ok(&["report", s(&out), "--partial"]);
+    assert!(stderr(&o).contains("reporting the finished ones"), "{}", stderr(&o));
+    assert!(out.join("tables.md").is_file());
+}
