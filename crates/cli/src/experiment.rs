@@ -213,8 +213,10 @@ impl Env for ProcessEnv {
 
 /// `i/n` from `--shard`, else from a Slurm array (the task's position among the array's task
 /// ids: steps, lists and offsets alike; the ids from `SLURM_ARRAY_TASK_MIN/MAX/STEP`, or from
-/// `array` (`--array`, the spec given to sbatch) for a list those cannot describe), else from a
-/// Kubernetes Indexed Job (`JOB_COMPLETION_INDEX`, with the count in `CHRONO_SHARDS`).
+/// `array` (`--array`, the spec of the whole array) for a list those cannot describe, and for a
+/// task resubmitted on its own, `sbatch --array=2`, which must keep its place in the whole
+/// array), else from a Kubernetes Indexed Job (`JOB_COMPLETION_INDEX`, with the count in
+/// `CHRONO_SHARDS`).
 pub fn shard(arg: Option<&str>, array: Option<&str>, env: &dyn Env) -> Result<Option<(u64, u64)>> {
     let parse = |what: &str, i: &str, n: &str| -> Result<(u64, u64)> {
         let bad = || Usage(format!("{what} {i}/{n}: must be i/n with 0 <= i < n"));
@@ -261,14 +263,6 @@ pub fn shard(arg: Option<&str>, array: Option<&str>, env: &dyn Env) -> Result<Op
                 ids
             }
         };
-        if let Some(c) = count.filter(|&c| c != ids.len() as u64) {
-            return Err(Usage(format!(
-                "--array {}: {} task ids, but SLURM_ARRAY_TASK_COUNT={c}",
-                array.unwrap_or(""),
-                ids.len()
-            ))
-            .into());
-        }
         let i = ids.iter().position(|&t| t == id).ok_or_else(|| {
             Usage(format!("SLURM_ARRAY_TASK_ID={id} is not one of the array's task ids {ids:?}"))
         })?;
@@ -411,8 +405,8 @@ mod tests {
         assert!(e.contains("the array is a list; pass its spec, --array SPEC"), "{e}");
         assert_eq!(shard(None, Some("0,3"), &slurm("3", "2", "0", "3", "1")).unwrap(), Some((1, 2)));
         assert_eq!(shard(None, Some("0,3%1"), &slurm("0", "2", "0", "3", "1")).unwrap(), Some((0, 2)));
-        let e = shard(None, Some("0,3,5"), &slurm("3", "2", "0", "3", "1")).unwrap_err().to_string();
-        assert!(e.contains("3 task ids, but SLURM_ARRAY_TASK_COUNT=2"), "{e}");
+        // Task 2 of --array=0-6:2 resubmitted alone (sbatch --array=2) keeps its shard.
+        assert_eq!(shard(None, Some("0-6:2"), &slurm("2", "1", "2", "2", "1")).unwrap(), Some((1, 4)));
         let e = shard(None, Some("0,4"), &slurm("3", "2", "0", "3", "1")).unwrap_err().to_string();
         assert!(e.contains("SLURM_ARRAY_TASK_ID=3 is not one of the array's task ids [0, 4]"), "{e}");
         let e = shard(None, None, &slurm("x", "2", "0", "3", "1")).unwrap_err().to_string();
