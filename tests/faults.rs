@@ -14,24 +14,12 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-fn cmd(args: &[&str]) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_chrono"));
-    c.args(args).env("RAYON_NUM_THREADS", "1").env("CANDLE_NUM_THREADS", "1").stdin(Stdio::null());
-    c
-}
-
-fn chrono(args: &[&str]) -> Output {
-    cmd(args).output().expect("run chrono")
-}
+#[path = "common/runs.rs"]
+mod runs;
+use runs::{assert_same_run, chrono, cmd, ok, s};
 
 fn spawn(args: &[&str]) -> Child {
     cmd(args).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().expect("start chrono")
-}
-
-fn ok(args: &[&str]) -> Output {
-    let o = chrono(args);
-    assert!(o.status.success(), "chrono {args:?}: {}", String::from_utf8_lossy(&o.stderr));
-    o
 }
 
 fn stderr(o: &Output) -> String {
@@ -43,10 +31,6 @@ fn tmp(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 /// Send `sig` (`INT`, `TERM`) to `pid` with the system's `kill`.
@@ -79,21 +63,6 @@ fn tiny_cfg(d: &Path) -> PathBuf {
     let p = d.join("tiny.toml");
     std::fs::write(&p, TINY).unwrap();
     p
-}
-
-/// A CSV without its wall-clock column (the 4th), the only field that differs between runs.
-fn without_wall(path: &Path) -> String {
-    let csv = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    csv.lines()
-        .map(|l| l.split(',').enumerate().filter(|(i, _)| *i != 3).map(|(_, f)| f).collect::<Vec<_>>().join(","))
-        .collect::<Vec<_>>()
-        .join("\n")
-}
-
-fn assert_same_run(a: &Path, b: &Path, csv: &str) {
-    assert_eq!(without_wall(&a.join(csv)), without_wall(&b.join(csv)), "{csv} of {} and {}", a.display(), b.display());
-    let ck = |d: &Path| std::fs::read(d.join("checkpoint.safetensors")).unwrap();
-    assert!(ck(a) == ck(b), "checkpoints of {} and {} differ", a.display(), b.display());
 }
 
 /// Every file under `dir`, relative, sorted (symlinks not followed).

@@ -4,22 +4,11 @@
 //! while a state is written leaves the previous one loadable, a numeric fault leaves the state of
 //! the last finite episode, and the error paths of `--resume` give one line and exit code 1 or 2.
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
-fn chrono(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_chrono"))
-        .args(args)
-        .env("RAYON_NUM_THREADS", "1")
-        .env("CANDLE_NUM_THREADS", "1")
-        .output()
-        .expect("run chrono")
-}
-
-fn ok(args: &[&str]) -> Output {
-    let o = chrono(args);
-    assert!(o.status.success(), "chrono {args:?}: {}", String::from_utf8_lossy(&o.stderr));
-    o
-}
+#[path = "common/runs.rs"]
+mod runs;
+use runs::{assert_same_run, chrono, ok, s, without_wall};
 
 fn tmp(name: &str) -> PathBuf {
     let d = tmp_path(name);
@@ -30,10 +19,6 @@ fn tmp(name: &str) -> PathBuf {
 /// [`tmp`]'s directory, left as it is.
 fn tmp_path(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!("chrono-resume-{}-{name}", std::process::id()))
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
 }
 
 fn write_cfg(name: &str, text: &str) -> PathBuf {
@@ -81,23 +66,6 @@ hidden = 8
 "#;
 
 /// The CSV without its wall-clock column (the only field that may differ).
-fn without_wall(path: &Path) -> String {
-    let csv = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    csv.lines()
-        .map(|l| l.split(',').enumerate().filter(|(i, _)| *i != 3).map(|(_, f)| f).collect::<Vec<_>>().join(","))
-        .collect::<Vec<_>>()
-        .join("\n")
-}
-
-fn assert_same_run(a: &Path, b: &Path, csv: &str) {
-    assert_eq!(without_wall(&a.join(csv)), without_wall(&b.join(csv)), "{csv} of {} and {}", a.display(), b.display());
-    let (x, y) = (
-        std::fs::read(a.join("checkpoint.safetensors")).unwrap(),
-        std::fs::read(b.join("checkpoint.safetensors")).unwrap(),
-    );
-    assert!(x == y, "checkpoints of {} and {} differ", a.display(), b.display());
-}
-
 fn states(dir: &Path) -> Vec<String> {
     let mut v: Vec<String> = std::fs::read_dir(dir.join("state"))
         .unwrap()

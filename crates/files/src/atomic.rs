@@ -97,24 +97,12 @@ pub fn write_with<E: From<Error>>(path: &Path, draw: impl FnOnce(&Path) -> Resul
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testdir::{names, scratch};
 
-    fn scratch(tag: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("chrono-files-atomic-{tag}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d
-    }
-
-    fn names(d: &Path) -> Vec<String> {
-        let mut v: Vec<String> =
-            std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
-        v.sort();
-        v
-    }
 
     #[test]
     fn a_file_is_replaced_only_on_commit() {
-        let d = scratch("commit");
+        let d = scratch("atomic-commit");
         let p = d.join("out.csv");
         write(&p, b"old").unwrap();
         let mut f = OutputFile::create(&p).unwrap();
@@ -131,7 +119,7 @@ mod tests {
     #[cfg(unix)]
     #[test]
     fn a_symlink_is_written_through_and_kept() {
-        let d = scratch("link");
+        let d = scratch("atomic-link");
         let real = d.join("real.csv");
         std::fs::write(&real, b"old").unwrap();
         std::os::unix::fs::symlink(&real, d.join("link.csv")).unwrap();
@@ -143,7 +131,7 @@ mod tests {
 
     #[test]
     fn a_directory_is_refused_and_nothing_is_left() {
-        let d = scratch("dir");
+        let d = scratch("atomic-dir");
         std::fs::create_dir(d.join("sub")).unwrap();
         assert!(matches!(write(&d.join("sub"), b"x"), Err(Error::Refused { .. })));
         assert_eq!(names(&d), ["sub"]);
@@ -151,7 +139,7 @@ mod tests {
 
     #[test]
     fn write_with_removes_its_temp_when_the_writer_fails() {
-        let d = scratch("with");
+        let d = scratch("atomic-with");
         let p = d.join("fig.svg");
         let r: Result<(), Error> = write_with(&p, |tmp| {
             assert!(tmp.extension().is_some_and(|e| e == "svg"));

@@ -20,3 +20,25 @@ pub use atomic::{write, write_with, OutputFile};
 pub use error::{Error, Result};
 pub use output::{classify, Target};
 pub use temp::{is_temp_name, sync_dir, TempPath};
+
+/// Scratch folders for the unit tests.
+#[cfg(test)]
+mod testdir {
+    use std::path::{Path, PathBuf};
+
+    /// An empty folder of its own for test `tag`.
+    pub fn scratch(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("chrono-files-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    /// The names in folder `d`, sorted.
+    pub fn names(d: &Path) -> Vec<String> {
+        let mut v: Vec<String> =
+            std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        v.sort();
+        v
+    }
+}

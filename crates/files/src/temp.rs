@@ -127,24 +127,12 @@ impl Drop for TempPath {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testdir::{names, scratch};
 
-    fn scratch(tag: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("chrono-files-temp-{tag}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d
-    }
-
-    fn names(d: &Path) -> Vec<String> {
-        let mut v: Vec<String> =
-            std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
-        v.sort();
-        v
-    }
 
     #[test]
     fn a_dropped_temp_is_removed_and_a_persisted_one_is_moved() {
-        let d = scratch("drop");
+        let d = scratch("temp-drop");
         let (t, _) = TempPath::file_beside(&d.join("a.csv")).unwrap();
         let name = t.path().file_name().unwrap().to_string_lossy().into_owned();
         assert!(is_temp_name(&name) && name.starts_with(".a.csv.tmp-") && name.ends_with(".csv"), "{name}");
@@ -161,7 +149,7 @@ mod tests {
 
     #[test]
     fn a_failed_persist_removes_the_temp() {
-        let d = scratch("fail");
+        let d = scratch("temp-fail");
         std::fs::create_dir(d.join("full")).unwrap();
         std::fs::write(d.join("full/x"), b"x").unwrap();
         let t = TempPath::dir_in(&d, "full").unwrap();
@@ -171,7 +159,7 @@ mod tests {
 
     #[test]
     fn temp_names_do_not_repeat() {
-        let d = scratch("uniq");
+        let d = scratch("temp-uniq");
         let (a, _) = TempPath::file_beside(&d.join("x")).unwrap();
         let (b, _) = TempPath::file_beside(&d.join("x")).unwrap();
         assert_ne!(a.path(), b.path());
