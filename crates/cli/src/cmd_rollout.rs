@@ -2,7 +2,7 @@
 use std::io::Write;
 use std::path::PathBuf;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use chrono_env::{
     Env, EnvConfig, Flow, Observer, OrderContext, Policy, RandomPolicy, Rollout, ScenarioParams, ScriptedPolicy, Task,
     Transition, ZeroPolicy,
@@ -10,8 +10,9 @@ use chrono_env::{
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::atomic::AtomicFile;
-use crate::usage::{arg_error, Usage};
+use crate::atomic;
+use crate::signals;
+use crate::usage::{arg_error, checkpoint_error, Usage};
 
 /// Arguments of `chrono rollout`.
 #[derive(clap::Args, Debug)]
@@ -139,7 +140,7 @@ pub fn named_policy(name: &str, env: &Env) -> Result<Box<dyn Policy>> {
             Box::new(ScriptedPolicy::order_free(task, &env.config().scenario)?)
         }
         path if std::path::Path::new(path).is_file() => {
-            let (n, d, h) = chrono_maddpg::read_dims(path).with_context(|| format!("--policy {path}"))?;
+            let (n, d, h) = chrono_maddpg::read_dims(path).map_err(|e| checkpoint_error("--policy", e))?;
             if n != task.n_agents() {
                 return Err(Usage(format!(
                     "--policy {path}: the checkpoint has {n} agents, the rollout {} (use --agents {n})",
@@ -169,7 +170,7 @@ pub fn named_policy(name: &str, env: &Env) -> Result<Box<dyn Policy>> {
                 .into());
             }
             let mut p =
-                chrono_maddpg::Checkpoint::load_actors(path, n, d, h).with_context(|| format!("--policy {path}"))?;
+                chrono_maddpg::Checkpoint::load_actors(path, n, d, h).map_err(|e| checkpoint_error("--policy", e))?;
             p.set_noise_std(0.0);
             Box::new(p)
         }
@@ -189,19 +190,31 @@ pub fn run(a: Args) -> Result<()> {
         return Err(Usage("--episodes 0: must be at least 1".into()).into());
     }
     let mut policy = named_policy(&a.policy, &env)?;
-    let mut file = AtomicFile::create(&a.out, "--out")?;
+    // SIGINT / SIGTERM end the rollout between episodes, through the normal path out, so the
+    // partial trace (a temp file beside --out) is removed and --out is left as it was.
+    signals::install();
+    let mut file = atomic::create(&a.out, "--out")?;
     let (mut env_rng, mut policy_rng) = rollout_rngs(a.seed);
     let mut trace = Trace { out: file.writer(), episode: 0, err: None };
     trace.row(format_args!("episode,step,entity,x,y,vx,vy,ax,ay,reward\n"));
     let mut ro = Rollout::new(&env);
     let mut total = 0.0;
-    for _ in 0..a.episodes {
+    for k in 0..a.episodes {
+        if let Some(sig) = signals::received() {
+            drop(trace);
+            drop(file);
+            eprintln!("stopped by {} after {k} episodes; --out {} not written", signals::name(sig), a.out.display());
+            std::process::exit(signals::exit_code(sig));
+        }
         total += ro.episode(&mut env, &mut policy, &mut trace, &mut env_rng, &mut policy_rng).team_return;
+        if trace.err.is_some() {
+            break;
+        }
     }
     if let Some(e) = trace.err.take() {
-        return Err(e).with_context(|| format!("--out {}: write", a.out.display()));
+        return Err(anyhow::anyhow!("--out {}: write: {e}", a.out.display()));
     }
-    file.commit()?;
+    atomic::commit(file, "--out")?;
     println!(
         "{} episodes of task {} ({} policy, beta {}): mean team return {:.4}; trace in {}",
         a.episodes,
