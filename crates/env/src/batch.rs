@@ -121,6 +121,51 @@ impl BatchEnv {
     /// `actions[(2 * i + 1) * n_envs + e]`. Returns true when this step ended the episode (all
     /// worlds were then reset).
     pub fn step(&mut self, actions: &[f32]) -> bool {
+        self.step_dynamics(actions);
+        self.t += 1;
+        if self.t >= self.cfg.scenario.episode_len {
+            self.reset_all_keep_rewards();
+            return true;
+        }
+        self.occupancy();
+        self.observe();
+        false
+    }
+
+    /// Put every world in `state` (one world's physical state, e.g. [`crate::Env::state`]), so
+    /// that the copies can be stepped with different actions from the same point: a planner's
+    /// candidate rollouts. The observations are not recomputed (see [`BatchEnv::step_dynamics`]).
+    pub fn set_all(&mut self, state: &WorldState) {
+        assert_eq!(state.n, self.n, "state of another team size");
+        let ne = self.n_envs;
+        for i in 0..self.n {
+            let r = i * ne..(i + 1) * ne;
+            self.px[r.clone()].fill(state.px[i]);
+            self.py[r.clone()].fill(state.py[i]);
+            self.vx[r.clone()].fill(state.vx[i]);
+            self.vy[r.clone()].fill(state.vy[i]);
+            self.lx[r.clone()].fill(state.lx[i]);
+            self.ly[r].fill(state.ly[i]);
+        }
+    }
+
+    /// World `e`'s physical state.
+    pub fn state_of(&self, e: usize) -> WorldState {
+        let ne = self.n_envs;
+        let mut s = WorldState::zeros(self.n);
+        for i in 0..self.n {
+            let k = i * ne + e;
+            (s.px[i], s.py[i], s.vx[i], s.vy[i]) = (self.px[k], self.py[k], self.vx[k], self.vy[k]);
+            (s.lx[i], s.ly[i]) = (self.lx[k], self.ly[k]);
+        }
+        s
+    }
+
+    /// The physics and the reward of [`BatchEnv::step`] (stages 1-4, the same operations in the
+    /// same order), without the episode clock, the auto-reset and the observations: what a
+    /// planner needs to score action sequences from [`BatchEnv::set_all`], at the cost of the
+    /// dynamics alone. `rewards()` then holds this step's rewards; `obs()` is left as it was.
+    pub fn step_dynamics(&mut self, actions: &[f32]) {
         let (n, ne) = (self.n, self.n_envs);
         assert_eq!(actions.len(), ne * n * 2, "actions: one (x, y) per agent per env");
         let p = self.cfg.world;
@@ -228,14 +273,6 @@ impl BatchEnv {
                 }
             }
         }
-        self.t += 1;
-        if self.t >= self.cfg.scenario.episode_len {
-            self.reset_all_keep_rewards();
-            return true;
-        }
-        self.occupancy();
-        self.observe();
-        false
     }
 
     fn reset_all_keep_rewards(&mut self) {

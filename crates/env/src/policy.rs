@@ -1,6 +1,9 @@
-//! The `Policy` trait every actor of the world implements (zero, random, scripted, learned).
+//! The `Policy` trait every actor of the world implements (zero, random, scripted, learned,
+//! planner).
 
 use rand_chacha::ChaCha8Rng;
+
+use crate::env::Env;
 
 /// A joint policy: maps the observations of all agents to their actions.
 ///
@@ -10,6 +13,15 @@ use rand_chacha::ChaCha8Rng;
 pub trait Policy {
     /// Write the actions of all agents for the observations `obs` into `actions`.
     fn act(&mut self, obs: &[f32], actions: &mut [f32], rng: &mut ChaCha8Rng);
+
+    /// Act in `env` (before its step), whose observations are `obs`. What the rollout loop
+    /// calls. A policy reads only the observations, as a learned actor does, so the default is
+    /// [`Policy::act`]; the planner ([`crate::Planner`]), an oracle of the dynamics, reads the
+    /// world's exact state and clock instead.
+    fn act_in(&mut self, env: &Env, obs: &[f32], actions: &mut [f32], rng: &mut ChaCha8Rng) {
+        let _ = env;
+        self.act(obs, actions, rng)
+    }
 }
 
 /// Stand still: no force on any agent (the "standing still" reference).
@@ -38,10 +50,16 @@ impl<P: Policy + ?Sized> Policy for &mut P {
     fn act(&mut self, obs: &[f32], actions: &mut [f32], rng: &mut ChaCha8Rng) {
         (**self).act(obs, actions, rng)
     }
+    fn act_in(&mut self, env: &Env, obs: &[f32], actions: &mut [f32], rng: &mut ChaCha8Rng) {
+        (**self).act_in(env, obs, actions, rng)
+    }
 }
 
 impl<P: Policy + ?Sized> Policy for Box<P> {
     fn act(&mut self, obs: &[f32], actions: &mut [f32], rng: &mut ChaCha8Rng) {
         (**self).act(obs, actions, rng)
+    }
+    fn act_in(&mut self, env: &Env, obs: &[f32], actions: &mut [f32], rng: &mut ChaCha8Rng) {
+        (**self).act_in(env, obs, actions, rng)
     }
 }

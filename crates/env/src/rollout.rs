@@ -95,7 +95,7 @@ impl Rollout {
             EpisodeStats { team_return: 0.0, agent_returns: [0.0; MAX_AGENTS], n, steps: 0, stopped: false };
         loop {
             self.obs.copy_from_slice(env.obs());
-            policy.act(&self.obs, &mut self.actions, policy_rng);
+            policy.act_in(env, &self.obs, &mut self.actions, policy_rng);
             let done = env.step(&self.actions);
             stats.steps += 1;
             for (i, r) in env.rewards().iter().enumerate() {
