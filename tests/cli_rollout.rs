@@ -98,6 +98,62 @@ fn policies_and_mean_return() {
     assert!(means[2] > means[0] + 40.0 && means[0] > means[1], "{means:?}");
 }
 
+fn mean_return(args: &[&str]) -> f64 {
+    let o = chrono(args);
+    assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8(o.stdout).unwrap();
+    s.split("mean team return ").nth(1).unwrap().split(';').next().unwrap().parse().unwrap()
+}
+
+#[test]
+fn planner_is_deterministic_and_plans_for_the_order_it_is_given() {
+    let out = tmp("planner.csv");
+    let o = out.to_str().unwrap();
+    let base = ["rollout", "--task", "4", "--seed", "2", "--episodes", "6", "--beta", "3", "--out", o];
+    let run = |extra: &[&str]| {
+        let mut a = base.to_vec();
+        a.extend_from_slice(extra);
+        let m = mean_return(&a);
+        (m, std::fs::read_to_string(&out).unwrap())
+    };
+    let small = ["--policy", "planner", "--planner-samples", "16", "--planner-iterations", "2"];
+    let (planned, trace) = run(&small);
+    assert_eq!(run(&small).1, trace, "same seed, same plan, byte-identical trace");
+    let (scripted, _) = run(&["--policy", "scripted"]);
+    // With the whole episode in view the planner never scores below the controller it starts from.
+    assert!(planned >= scripted, "planner {planned} < scripted {scripted}");
+    // Planning for another order (task 3, (1,2,0)) and being scored on task 4's costs return.
+    let mut wrong = small.to_vec();
+    wrong.extend(["--planner-task", "3"]);
+    let (misled, _) = run(&wrong);
+    assert!(misled < planned - 1.0, "wrong order {misled} vs true {planned}");
+}
+
+#[test]
+fn planner_flags_out_of_range_name_the_flag() {
+    let out = tmp("planner-bad.csv");
+    let _ = std::fs::remove_file(&out);
+    let o = out.to_str().unwrap();
+    for (flag, value, needle) in [
+        ("--planner-samples", "0", "--planner-samples 0: must be between 1 and 65536"),
+        ("--planner-horizon", "0", "--planner-horizon 0: must be between 1 and 1000"),
+        ("--planner-iterations", "101", "--planner-iterations 101: must be between 1 and 100"),
+        ("--planner-elites", "99", "--planner-elites 99: must be between 1 and samples"),
+        ("--planner-init-std", "0", "--planner-init-std 0: must be > 0"),
+        ("--planner-task", "6", "--planner-task 6: must be between 0 and 5"),
+    ] {
+        for cmd in ["rollout", "render"] {
+            let out_arg = if cmd == "render" { "/tmp/never.svg" } else { o };
+            let r = chrono(&[cmd, "--task", "4", "--seed", "1", "--policy", "planner", flag, value, "--out", out_arg]);
+            let err = String::from_utf8_lossy(&r.stderr);
+            assert_eq!(r.status.code(), Some(2), "{cmd} {flag} {value}: {err}");
+            assert!(err.contains(needle), "{cmd} {flag} {value}: {err}");
+            assert_eq!(err.trim().lines().count(), 1, "{err}");
+            assert!(!out.exists());
+        }
+    }
+}
+
 #[test]
 fn bad_arguments_give_one_line_and_no_file() {
     let out = tmp("bad.csv");

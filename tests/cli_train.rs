@@ -81,6 +81,30 @@ fn tiny_training_run_writes_its_outputs_and_repeats_bit_for_bit() {
     assert!(std::fs::read_to_string(a.join("command.txt")).unwrap().contains("git-commit"));
     let refs = std::fs::read_to_string(a.join("references.csv")).unwrap();
     assert!(refs.starts_with("policy,mean_return") && refs.contains("scripted,"), "{refs}");
+    // The planner's row, the ceiling: with the whole episode in view it is never below scripted.
+    let mean = |policy: &str| -> f64 {
+        let row = refs.lines().find(|l| l.starts_with(&format!("{policy},"))).unwrap_or_else(|| panic!("{refs}"));
+        row.split(',').nth(1).unwrap().parse().unwrap()
+    };
+    assert!(mean("planner") >= mean("scripted"), "{refs}");
+    // A planner budget out of range is refused before anything runs, naming the key.
+    let bad = tmp("bad-planner");
+    let o = chrono(&[
+        "train",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--set",
+        "planner.samples=0",
+        "--out",
+        bad.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("planner.samples = 0: must be between 1 and 65536") && err.trim().lines().count() == 1,
+        "{err}"
+    );
+    assert!(!bad.exists());
     // Another seed gives another run.
     let c = tmp("c");
     assert!(chrono(&["train", "--config", cfg.to_str().unwrap(), "--seed", "6", "--out", c.to_str().unwrap()])

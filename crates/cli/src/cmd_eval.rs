@@ -175,7 +175,7 @@ pub fn run(a: Args) -> Result<()> {
     let mut toml_text = toml::to_string(&r.cfg).context("serialize the resolved config")?;
     toml_text.insert_str(0, &format!("# fine-tuning from {source}\n"));
     let dir = rundir::create(a.out.as_deref(), &format!("{name}__eval-task{task}"), seed, &toml_text)?;
-    write_references(&dir, &mut env, &[r.task], &r.cfg.eval)?;
+    write_references(&dir, &mut env, &[r.task], &r.cfg.eval, &r.planner)?;
     let learner = chrono_meta::finetune_learner(maddpg, &r.cfg.schedule, &r.cfg.finetune)?;
     let state = TrainState::train(learner, seed);
     let file = format!("eval-task{task}.csv");

@@ -9,7 +9,7 @@ use anyhow::{Context, Result};
 use chrono_render::{Episode, Style};
 
 use crate::atomic;
-use crate::cmd_rollout::{build_env, named_policy, rollout_rngs};
+use crate::cmd_rollout::{build_env, named_policy, rollout_rngs, PlannerArgs};
 use crate::usage::Usage;
 
 /// Arguments of `chrono render`.
@@ -18,9 +18,12 @@ pub struct Args {
     /// Task index in the catalogue (`chrono tasks` lists them).
     #[arg(long)]
     task: usize,
-    /// random, zero, scripted, or the path of a trained checkpoint.
+    /// random, zero, scripted, scripted-inferred, planner (budget in --planner-*), or the path
+    /// of a trained checkpoint.
     #[arg(long, default_value = "random")]
     policy: String,
+    #[command(flatten)]
+    planner: PlannerArgs,
     /// Seed of the episode reset and of the policy's random draws (as `chrono rollout --seed`).
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -68,7 +71,7 @@ pub fn run(a: Args) -> Result<()> {
         return Err(Usage(format!("--size {}: {allowed}", a.size)).into());
     }
     let mut env = build_env(a.agents, a.beta, &a.context, a.goal_direction, a.task)?;
-    let mut policy = named_policy(&a.policy, &env)?;
+    let mut policy = named_policy(&a.policy, &env, &a.planner.choice(a.agents)?)?;
     let (mut env_rng, mut policy_rng) = rollout_rngs(a.seed);
     let mut ep = Episode::record(&mut env, &mut policy, &mut env_rng, &mut policy_rng)
         .with_context(|| format!("task {} with the {} policy, seed {}", a.task, a.policy, a.seed))?;

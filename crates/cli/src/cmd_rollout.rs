@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use chrono_env::{
-    Env, EnvConfig, Flow, Observer, OrderContext, Policy, RandomPolicy, Rollout, ScenarioParams, ScriptedPolicy, Task,
-    Transition, ZeroPolicy,
+    Env, EnvConfig, Flow, Observer, OrderContext, PlannerConfig, Policy, RandomPolicy, Rollout, ScenarioParams,
+    ScriptedPolicy, Task, Transition, ZeroPolicy,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -25,10 +25,13 @@ pub struct Args {
     /// Number of episodes.
     #[arg(long, default_value_t = 1)]
     episodes: usize,
-    /// random, zero, scripted, scripted-inferred (needs --context inferred), or the path of a
+    /// random, zero, scripted, scripted-inferred (needs --context inferred), planner (the
+    /// order-aware planner, an oracle of the dynamics; budget in --planner-*), or the path of a
     /// trained checkpoint.
     #[arg(long, default_value = "random")]
     policy: String,
+    #[command(flatten)]
+    planner: PlannerArgs,
     /// Coefficient of the order penalty (>= 0).
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     beta: f64,
@@ -45,6 +48,70 @@ pub struct Args {
     /// Trace CSV to write.
     #[arg(long)]
     out: PathBuf,
+}
+
+/// The planner's budget and order on the command line (`--policy planner`); unset values are
+/// [`PlannerConfig::default`]'s.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct PlannerArgs {
+    /// --policy planner: candidate action sequences per CEM round (1..=65536).
+    #[arg(long, value_name = "N")]
+    planner_samples: Option<usize>,
+    /// --policy planner: steps planned ahead, cut at the episode's end (1..=1000).
+    #[arg(long, value_name = "STEPS")]
+    planner_horizon: Option<usize>,
+    /// --policy planner: CEM rounds per step (1..=100).
+    #[arg(long, value_name = "N")]
+    planner_iterations: Option<usize>,
+    /// --policy planner: best candidates the sampling is refit to (1..=samples; default the
+    /// default's, at most --planner-samples).
+    #[arg(long, value_name = "N")]
+    planner_elites: Option<usize>,
+    /// --policy planner: spread of the sampling at the start of each step, in (0, 2].
+    #[arg(long, value_name = "STD")]
+    planner_init_std: Option<f64>,
+    /// --policy planner: the order (task index) it plans for; default the rollout's --task.
+    /// Another order is the planner planning for the wrong order.
+    #[arg(long, value_name = "TASK")]
+    planner_task: Option<usize>,
+}
+
+impl PlannerArgs {
+    /// The budget these flags give, validated; an error names the flag.
+    pub fn config(&self) -> Result<PlannerConfig> {
+        let d = PlannerConfig::default();
+        let samples = self.planner_samples.unwrap_or(d.samples);
+        let c = PlannerConfig {
+            samples,
+            horizon: self.planner_horizon.unwrap_or(d.horizon),
+            iterations: self.planner_iterations.unwrap_or(d.iterations),
+            elites: self.planner_elites.unwrap_or(d.elites.min(samples)),
+            init_std: self.planner_init_std.unwrap_or(d.init_std),
+        };
+        c.validate().map_err(|e| {
+            let key = e.to_string().split(" = ").next().unwrap_or("").to_string();
+            arg_error(&format!("planner-{key}"), e)
+        })?;
+        Ok(c)
+    }
+
+    /// The budget and the order to plan for in worlds of `agents` agents.
+    pub fn choice(&self, agents: usize) -> Result<PlannerChoice> {
+        let order = match self.planner_task {
+            Some(t) => Some(Task::from_index(agents, t).map_err(|e| arg_error("planner-task", e))?),
+            None => None,
+        };
+        Ok(PlannerChoice { config: self.config()?, order })
+    }
+}
+
+/// What `--policy planner` builds: its budget, and the order it plans for (`None`: the world's).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PlannerChoice {
+    /// The budget.
+    pub config: PlannerConfig,
+    /// The order planned for; `None` plans for the order the world scores.
+    pub order: Option<Task>,
 }
 
 /// The reset stream and the policy stream of a rollout seed (distinct ChaCha8 streams).
@@ -119,8 +186,9 @@ impl<W: Write, P> Observer<P> for Trace<W> {
     }
 }
 
-/// A policy named on the command line, for `env` (its task, beta and observation).
-pub fn named_policy(name: &str, env: &Env) -> Result<Box<dyn Policy>> {
+/// A policy named on the command line, for `env` (its task, beta and observation); `planner`
+/// is what `planner` builds.
+pub fn named_policy(name: &str, env: &Env, planner: &PlannerChoice) -> Result<Box<dyn Policy>> {
     let task = *env.task();
     let beta = env.config().scenario.beta;
     let context = env.config().scenario.context;
@@ -128,6 +196,7 @@ pub fn named_policy(name: &str, env: &Env) -> Result<Box<dyn Policy>> {
         "random" => Box::new(RandomPolicy),
         "zero" => Box::new(ZeroPolicy),
         "scripted" => Box::new(ScriptedPolicy::new(task, beta)),
+        "planner" => Box::new(planner.config.init(env.config(), planner.order.unwrap_or(task))?),
         "scripted-inferred" => {
             if context != OrderContext::Inferred {
                 return Err(Usage(format!(
@@ -175,7 +244,7 @@ pub fn named_policy(name: &str, env: &Env) -> Result<Box<dyn Policy>> {
         }
         other => {
             return Err(Usage(format!(
-                "--policy {other}: must be random, zero, scripted, scripted-inferred or a checkpoint file (none found at that path)"
+                "--policy {other}: must be random, zero, scripted, scripted-inferred, planner or a checkpoint file (none found at that path)"
             ))
             .into())
         }
@@ -188,7 +257,7 @@ pub fn run(a: Args) -> Result<()> {
     if a.episodes == 0 {
         return Err(Usage("--episodes 0: must be at least 1".into()).into());
     }
-    let mut policy = named_policy(&a.policy, &env)?;
+    let mut policy = named_policy(&a.policy, &env, &a.planner.choice(a.agents)?)?;
     let mut file = AtomicFile::create(&a.out, "--out")?;
     let (mut env_rng, mut policy_rng) = rollout_rngs(a.seed);
     let mut trace = Trace { out: file.writer(), episode: 0, err: None };

@@ -58,13 +58,15 @@ pub const CHECKPOINT: &str = "checkpoint.safetensors";
 /// Header of `train.csv`.
 pub const TRAIN_CSV_HEADER: &str = "episode,env_steps,updates,wall_s,mean_return,ci95,std,n";
 
-/// Evaluate the reference policies (stand still, random, scripted) on the run's evaluation
-/// episodes and write `references.csv`, so every curve has its yardsticks beside it.
+/// Evaluate the reference policies (stand still, random, scripted, and the order-aware planner
+/// with `planner`'s budget, the ceiling) on the run's evaluation episodes and write
+/// `references.csv`, so every curve has its yardsticks beside it.
 pub fn write_references(
     dir: &std::path::Path,
     env: &mut chrono_env::Env,
     tasks: &[Task],
     eval: &chrono_meta::EvalConfig,
+    planner: &chrono_env::PlannerConfig,
 ) -> Result<()> {
     let keep = *env.task();
     let mut text = String::from("policy,mean_return,ci95,std,n\n");
@@ -72,15 +74,19 @@ pub fn write_references(
     // With an inferred context, also the scripted controller that reads the inferred order:
     // what inferring the order costs a controller that otherwise knows what to do.
     let inferred = env.config().scenario.context == chrono_env::OrderContext::Inferred;
-    let names: &[&str] =
-        if inferred { &["zero", "random", "scripted", "scripted-inferred"] } else { &["zero", "random", "scripted"] };
+    let names: &[&str] = if inferred {
+        &["zero", "random", "scripted", "scripted-inferred", "planner"]
+    } else {
+        &["zero", "random", "scripted", "planner"]
+    };
+    let choice = crate::cmd_rollout::PlannerChoice { config: *planner, order: None };
     for &name in names {
         let mut summaries = Vec::new();
         // The scripted controller knows the order: evaluate it task by task, then pool.
         let mut returns_mean = 0.0;
         for t in tasks {
             env.set_task(*t)?;
-            let mut p = crate::cmd_rollout::named_policy(name, env)?;
+            let mut p = crate::cmd_rollout::named_policy(name, env, &choice)?;
             let s = chrono_meta::evaluate(env, std::slice::from_ref(t), &mut p, eval)?;
             returns_mean += s.mean / tasks.len() as f64;
             summaries.push(s);
@@ -137,7 +143,7 @@ pub fn run(a: Args) -> Result<()> {
     let dir = rundir::create(a.out.as_deref(), &name, seed, &toml_text)?;
     let p = Parts::new(&r)?;
     let mut env = p.env.clone();
-    write_references(&dir, &mut env, &p.train_tasks, &r.cfg.eval)?;
+    write_references(&dir, &mut env, &p.train_tasks, &r.cfg.eval, &r.planner)?;
     let state = p.fresh(&r, seed)?;
     let csv = CsvLog::create(&dir.join("train.csv"), &p.header)?;
     eprintln!("run directory: {} (seed {seed})", dir.display());

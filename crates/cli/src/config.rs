@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use anyhow::Result;
-use chrono_env::{EnvConfig, OrderContext, ScenarioParams, Split, Task};
+use chrono_env::{EnvConfig, OrderContext, PlannerConfig, ScenarioParams, Split, Task};
 use chrono_maddpg::MaddpgConfig;
 use chrono_meta::{EvalConfig, FinetuneConfig, PretrainConfig, Schedule, TrainConfig};
 use serde::{Deserialize, Serialize};
@@ -91,6 +91,49 @@ pub struct TasksSection {
     pub test: Option<Vec<usize>>,
 }
 
+/// `[planner]`: the budget of the order-aware planner (the `planner` row of every run's
+/// `references.csv`, `chrono rollout --policy planner`). Defaults: [`PlannerConfig::default`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
+pub struct PlannerSection {
+    /// Candidate action sequences scored per CEM round, 1..=65536.
+    pub samples: usize,
+    /// Steps planned ahead (cut at the episode's end), 1..=1000.
+    pub horizon: usize,
+    /// CEM rounds per step, 1..=100.
+    pub iterations: usize,
+    /// Best candidates the sampling is refit to, 1..=samples.
+    pub elites: usize,
+    /// Spread of the sampling at the start of every step, action units, in (0, 2].
+    pub init_std: f64,
+}
+
+impl Default for PlannerSection {
+    fn default() -> Self {
+        let p = PlannerConfig::default();
+        PlannerSection {
+            samples: p.samples,
+            horizon: p.horizon,
+            iterations: p.iterations,
+            elites: p.elites,
+            init_std: p.init_std,
+        }
+    }
+}
+
+impl PlannerSection {
+    /// The planner's config (validated where it is built, [`PlannerConfig::init`]).
+    pub fn config(&self) -> PlannerConfig {
+        PlannerConfig {
+            samples: self.samples,
+            horizon: self.horizon,
+            iterations: self.iterations,
+            elites: self.elites,
+            init_std: self.init_std,
+        }
+    }
+}
+
 /// A whole config file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
@@ -113,6 +156,8 @@ pub struct Config {
     pub finetune: FinetuneConfig,
     /// `[maddpg]`
     pub maddpg: MaddpgConfig,
+    /// `[planner]`
+    pub planner: PlannerSection,
 }
 
 /// A config with everything derived from it resolved.
@@ -126,6 +171,8 @@ pub struct Resolved {
     pub split: Split,
     /// The single-task run's task.
     pub task: Task,
+    /// The planner's budget.
+    pub planner: PlannerConfig,
 }
 
 fn line_of(text: &str, offset: usize) -> usize {
@@ -291,7 +338,9 @@ fn resolve(name: &str, cfg: Config) -> Result<Resolved> {
         cfg.pretrain.validate(split.train.len()).map_err(|er| bad(&er, ""))?;
     }
     cfg.finetune.validate().map_err(|er| bad(&er, ""))?;
-    Ok(Resolved { env: EnvConfig { scenario: sp, ..Default::default() }, split, task, cfg })
+    let planner = cfg.planner.config();
+    planner.validate().map_err(|er| bad(&er, "planner"))?;
+    Ok(Resolved { env: EnvConfig { scenario: sp, ..Default::default() }, split, task, planner, cfg })
 }
 
 #[cfg(test)]
@@ -315,6 +364,11 @@ mod tests {
         assert!(err("[tasks]\ntrain = [0, 4]\n").contains("tasks.split.test = 4: is also a training task"));
         assert!(err("[maddpg]\ngamma = 1.5\n").contains("maddpg.gamma = 1.5"), "{}", err("[maddpg]\ngamma = 1.5\n"));
         assert!(err("[env\n").starts_with("x.toml:1:"), "{}", err("[env\n"));
+        assert_eq!(err("[planner]\nsamples = 0\n"), "x.toml: planner.samples = 0: must be between 1 and 65536");
+        assert_eq!(err("[planner]\nhorizon = 0\n"), "x.toml: planner.horizon = 0: must be between 1 and 1000");
+        assert!(err("[planner]\nsamples = 4\n")
+            .starts_with("x.toml: planner.elites = 8: must be between 1 and samples (4)"));
+        assert!(err("[planner]\nsample = 4\n").contains("(did you mean `samples`?)"));
     }
 
     #[test]
