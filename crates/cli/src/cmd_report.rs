@@ -4,8 +4,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use chrono_report::{
-    aggregate, read_curves, read_references, render_tables, Curve, MethodRuns, PlotSpec, Series, TableSpec, TaskRuns,
-    XAxis,
+    aggregate, read_curves, read_references, render_tables, Curve, MethodRuns, PlotSpec, ReferenceRow, Series,
+    TableSpec, TaskRuns, XAxis,
 };
 
 use crate::usage::Usage;
@@ -53,8 +53,31 @@ fn plot_both(series: &[Series], spec: &PlotSpec, dir: &Path, stem: &str, put: &m
 
 const METHODS: [(&str, &str); 3] = [("meta", "META"), ("dr", "DR"), ("random", "RANDOM")];
 
-/// Colour of the scripted controller's line in the fine-tuning figures (grey, the palette's 8th).
+/// Colour of the scripted controller's line in the figures (grey, the palette's 8th).
 const SCRIPTED_GREY: (u8, u8, u8) = chrono_report::plot::PALETTE[7];
+/// Colour of the planner's line, the ceiling (black: above every method's colour).
+const PLANNER_BLACK: (u8, u8, u8) = (0, 0, 0);
+
+/// The scripted controller and the planner on the same evaluation episodes, as flat lines over
+/// the x range of `first`: the honest reference and the ceiling a curve is read against (the
+/// tables give all references).
+fn reference_lines(references: &[ReferenceRow], first: Option<&Series>) -> Vec<Series> {
+    let Some(first) = first else { return vec![] };
+    let (x0, x1) = (first.x[0], first.x[first.x.len() - 1]);
+    [("scripted", SCRIPTED_GREY), ("planner", PLANNER_BLACK)]
+        .into_iter()
+        .filter_map(|(policy, color)| {
+            let r = references.iter().find(|r| r.policy == policy)?;
+            Some(Series {
+                label: r.display_name().to_string(),
+                x: vec![x0, x1],
+                mean: vec![r.mean, r.mean],
+                ci95: None,
+                color: Some(color),
+            })
+        })
+        .collect()
+}
 
 /// Write `tables.md`, `fig5-pretraining.{svg,png}` and `fig6-task<T>.{svg,png}` into `dir`.
 pub fn report(dir: &Path) -> Result<Vec<String>> {
@@ -69,14 +92,21 @@ pub fn report(dir: &Path) -> Result<Vec<String>> {
 
     // Figure 5: pre-training curves.
     let mut series = Vec::new();
+    let mut references = Vec::new();
     for (m, label) in &METHODS[..2] {
         let paths = seed_csvs(&dir.join("pretrain").join(m), "train.csv")?;
         if paths.is_empty() {
             continue;
         }
+        let r = paths[0].with_file_name("references.csv");
+        if references.is_empty() && r.is_file() {
+            references = read_references(&r)?;
+        }
         let band = aggregate(&read_curves(&paths)?)?;
         series.push(Series::from_band(format!("{label} ({} seeds)", paths.len()), &band, XAxis::First));
     }
+    let lines = reference_lines(&references, series.first());
+    series.extend(lines);
     if !series.is_empty() {
         let spec = PlotSpec::pre_training(format!("{}: pre-training (training tasks)", cfg.name));
         plot_both(&series, &spec, dir, "fig5-pretraining", &mut put)?;
@@ -115,18 +145,8 @@ pub fn report(dir: &Path) -> Result<Vec<String>> {
                 ))
             })
             .collect::<chrono_report::Result<Vec<Series>>>()?;
-        // The scripted controller on the same evaluation episodes, as a flat grey line: the honest
-        // reference a fine-tuning curve is read against (the tables give all references).
-        if let (Some(r), Some(first)) = (references.iter().find(|r| r.policy == "scripted"), series.first()) {
-            let (x0, x1) = (first.x[0], first.x[first.x.len() - 1]);
-            series.push(Series {
-                label: "scripted controller (knows the order)".into(),
-                x: vec![x0, x1],
-                mean: vec![r.mean, r.mean],
-                ci95: None,
-                color: Some(SCRIPTED_GREY),
-            });
-        }
+        let lines = reference_lines(&references, series.first());
+        series.extend(lines);
         let spec = PlotSpec::fine_tuning(format!("{}: fine-tuning on task {t}", cfg.name));
         plot_both(&series, &spec, dir, &format!("fig6-task{t}"), &mut put)?;
         tasks.push(TaskRuns { task: t, methods, references });

@@ -54,6 +54,6 @@ pub use error::{Error, Result};
 pub use plot::{plot_curves, plot_panels, LegendPosition, Panel, PlotSpec, Series};
 pub use stats::{BootstrapCi, Summary, Welch};
 pub use tables::{
-    compute_table, paper_cell, read_references, render_reference_rows, render_table, render_tables, values_at,
-    MethodRuns, ReferenceRow, TableSpec, TaskRuns, TaskTable, PAPER_STEPS,
+    compute_table, normalized_score, paper_cell, read_references, render_reference_rows, render_table, render_tables,
+    score_ends, values_at, MethodRuns, ReferenceRow, TableSpec, TaskRuns, TaskTable, PAPER_STEPS,
 };

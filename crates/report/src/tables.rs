@@ -136,6 +136,25 @@ pub struct Cell {
     pub summary: Summary,
     /// The paper's (mean, ±), if reported.
     pub paper: Option<(f64, f64)>,
+    /// The mean as a normalized score ([`normalized_score`]), when the references have a
+    /// random and a planner row.
+    pub normalized: Option<f64>,
+}
+
+/// The (random, planner) returns of a table's references, when both are there and the planner is
+/// above random: the two ends of the normalized score.
+pub fn score_ends(references: &[ReferenceRow]) -> Option<(f64, f64)> {
+    let find = |p: &str| references.iter().find(|r| r.policy == p).map(|r| r.mean);
+    match (find("random"), find("planner")) {
+        (Some(lo), Some(hi)) if hi > lo => Some((lo, hi)),
+        _ => None,
+    }
+}
+
+/// `(r - random) / (planner - random)`: 0 is uniform random actions, 1 the order-aware planner
+/// (the ceiling) on the same evaluation episodes.
+pub fn normalized_score(r: f64, (random, planner): (f64, f64)) -> f64 {
+    (r - random) / (planner - random)
 }
 
 /// One row of a table.
@@ -216,13 +235,15 @@ fn last_step(spec: &TableSpec) -> Result<u64> {
 /// Compute one table's numbers.
 pub fn compute_table(runs: &TaskRuns, spec: &TableSpec) -> Result<TaskTable> {
     let last = last_step(spec)?;
+    let ends = score_ends(&runs.references);
     let mut rows = Vec::with_capacity(runs.methods.len());
     for m in &runs.methods {
         let mut cells = Vec::with_capacity(spec.steps.len());
         for &step in &spec.steps {
             let summary = stats::summarize(&values_at(m, step)?)?;
             let paper = if spec.with_paper { paper_cell(runs.task, &m.method, step) } else { None };
-            cells.push(Cell { step, summary, paper });
+            let normalized = ends.map(|e| normalized_score(summary.mean, e));
+            cells.push(Cell { step, summary, paper, normalized });
         }
         let mut rng = bootstrap_rng(spec.bootstrap_seed, &format!("task{}/{}", runs.task, m.method));
         let iqm = stats::stratified_bootstrap_iqm(&[values_at(m, last)?], spec.bootstrap_reps, &mut rng)?;
@@ -292,6 +313,14 @@ pub fn render_table(t: &TaskTable, spec: &TableSpec) -> Result<String> {
         seeds_phrase(&t.rows)
     )
     .ok();
+    if let Some((lo, hi)) = score_ends(&t.references) {
+        writeln!(
+            s,
+            "In brackets, the normalized score (R - random) / (planner - random) of the mean: 0 is uniform random \
+             actions ({lo:.2}), 1 the order-aware planner ({hi:.2}), both on the same evaluation episodes."
+        )
+        .ok();
+    }
     if let Some(p) = paper {
         writeln!(
             s,
@@ -317,7 +346,10 @@ pub fn render_table(t: &TaskTable, spec: &TableSpec) -> Result<String> {
     for r in &t.rows {
         write!(s, "| {} |", r.method).ok();
         for c in &r.cells {
-            write!(s, " {} |", fmt_summary(&c.summary)).ok();
+            match c.normalized {
+                Some(v) => write!(s, " {} ({v:.2}) |", fmt_summary(&c.summary)).ok(),
+                None => write!(s, " {} |", fmt_summary(&c.summary)).ok(),
+            };
             if paper.is_some() {
                 match c.paper {
                     Some((m, h)) => write!(s, " {m:.2} ± {h:.2} |").ok(),
@@ -527,6 +559,7 @@ impl ReferenceRow {
             "random" => "uniform random actions",
             "scripted" => "scripted controller (knows the order)",
             "scripted-inferred" => "scripted controller (order inferred from rewards)",
+            "planner" => "planner (knows the order and the dynamics)",
             other => other,
         }
     }

@@ -213,6 +213,31 @@ fn tables_md_has_the_paper_layout() {
 }
 
 #[test]
+fn with_random_and_planner_references_cells_carry_the_normalized_score() {
+    let mut tasks = paper_like_tasks();
+    // No planner row (an older run): raw returns only.
+    let spec = TableSpec { bootstrap_reps: 200, ..TableSpec::default() };
+    let t = compute_table(&tasks[0], &spec).unwrap();
+    assert!(t.rows[0].cells.iter().all(|c| c.normalized.is_none()));
+    tasks[0].references.push(ReferenceRow { policy: "random".into(), mean: -120.0, ci95: 3.0, std: 9.0, n: 40 });
+    tasks[0].references.push(ReferenceRow { policy: "planner".into(), mean: -20.0, ci95: 2.0, std: 6.0, n: 40 });
+    assert_eq!(score_ends(&tasks[0].references), Some((-120.0, -20.0)));
+    let t = compute_table(&tasks[0], &spec).unwrap();
+    // META at 10,000 steps: mean -36.9, (-36.9 + 120) / 100 = 0.831.
+    let c = t.rows[0].cells[4];
+    assert!((c.normalized.unwrap() - normalized_score(c.summary.mean, (-120.0, -20.0))).abs() < 1e-12);
+    assert!((c.normalized.unwrap() - 0.831).abs() < 1e-9, "{c:?}");
+    let md = render_table(&t, &spec).unwrap();
+    assert!(md.contains("normalized score (R - random) / (planner - random)"), "{md}");
+    let meta = md.lines().find(|l| l.starts_with("| META |")).unwrap();
+    assert!(meta.contains(" (0.83) |"), "{meta}");
+    assert!(md.contains("| planner (knows the order and the dynamics) | -20.00 ± 2.00 | 40 |"), "{md}");
+    // A planner at or below random gives no score (it would divide by zero or flip the sign).
+    tasks[0].references[3].mean = -120.0;
+    assert_eq!(score_ends(&tasks[0].references), None);
+}
+
+#[test]
 fn a_step_off_the_grid_is_an_error_naming_method_and_grid() {
     let mut tasks = paper_like_tasks();
     // A tiny config: only 40 episodes of fine-tuning.
