@@ -24,6 +24,9 @@ pub struct Args {
     policy: String,
     #[command(flatten)]
     planner: PlannerArgs,
+    /// --policy planner: the order (task index) it plans for; default --task.
+    #[arg(long, value_name = "TASK")]
+    planner_task: Option<usize>,
     /// Seed of the episode reset and of the policy's random draws (as `chrono rollout --seed`).
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -71,7 +74,7 @@ pub fn run(a: Args) -> Result<()> {
         return Err(Usage(format!("--size {}: {allowed}", a.size)).into());
     }
     let mut env = build_env(a.agents, a.beta, &a.context, a.goal_direction, a.task)?;
-    let mut policy = named_policy(&a.policy, &env, &a.planner.choice(a.agents)?)?;
+    let mut policy = named_policy(&a.policy, &env, &a.planner.choice(a.agents, a.planner_task)?)?;
     let (mut env_rng, mut policy_rng) = rollout_rngs(a.seed);
     let mut ep = Episode::record(&mut env, &mut policy, &mut env_rng, &mut policy_rng)
         .with_context(|| format!("task {} with the {} policy, seed {}", a.task, a.policy, a.seed))?;

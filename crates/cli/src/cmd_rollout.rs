@@ -32,6 +32,10 @@ pub struct Args {
     policy: String,
     #[command(flatten)]
     planner: PlannerArgs,
+    /// --policy planner: the order (task index) it plans for; default --task. Another order is
+    /// the planner planning for the wrong order.
+    #[arg(long, value_name = "TASK")]
+    planner_task: Option<usize>,
     /// Coefficient of the order penalty (>= 0).
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     beta: f64,
@@ -70,10 +74,6 @@ pub struct PlannerArgs {
     /// --policy planner: spread of the sampling at the start of each step, in (0, 2].
     #[arg(long, value_name = "STD")]
     planner_init_std: Option<f64>,
-    /// --policy planner: the order (task index) it plans for; default the rollout's --task.
-    /// Another order is the planner planning for the wrong order.
-    #[arg(long, value_name = "TASK")]
-    planner_task: Option<usize>,
 }
 
 impl PlannerArgs {
@@ -95,9 +95,9 @@ impl PlannerArgs {
         Ok(c)
     }
 
-    /// The budget and the order to plan for in worlds of `agents` agents.
-    pub fn choice(&self, agents: usize) -> Result<PlannerChoice> {
-        let order = match self.planner_task {
+    /// The budget, and the order `planner_task` (`--planner-task`) in worlds of `agents` agents.
+    pub fn choice(&self, agents: usize, planner_task: Option<usize>) -> Result<PlannerChoice> {
+        let order = match planner_task {
             Some(t) => Some(Task::from_index(agents, t).map_err(|e| arg_error("planner-task", e))?),
             None => None,
         };
@@ -257,7 +257,7 @@ pub fn run(a: Args) -> Result<()> {
     if a.episodes == 0 {
         return Err(Usage("--episodes 0: must be at least 1".into()).into());
     }
-    let mut policy = named_policy(&a.policy, &env, &a.planner.choice(a.agents)?)?;
+    let mut policy = named_policy(&a.policy, &env, &a.planner.choice(a.agents, a.planner_task)?)?;
     let mut file = AtomicFile::create(&a.out, "--out")?;
     let (mut env_rng, mut policy_rng) = rollout_rngs(a.seed);
     let mut trace = Trace { out: file.writer(), episode: 0, err: None };

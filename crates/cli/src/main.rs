@@ -9,6 +9,7 @@ use clap::{Parser, Subcommand};
 mod atomic;
 mod cmd_eval;
 mod cmd_experiment;
+mod cmd_orders;
 mod cmd_plot;
 mod cmd_render;
 mod cmd_report;
@@ -55,6 +56,9 @@ enum Cmd {
     Plot(cmd_plot::Args),
     /// Draw one episode as an animated SVG or a GIF (numbered landmarks, trails, collisions, order).
     Render(cmd_render::Args),
+    /// How much knowing the order is worth: the planner with the true and with wrong orders, and
+    /// the scripted controllers, on the evaluation episodes (Markdown tables).
+    Orders(cmd_orders::Args),
 }
 
 fn main() -> ExitCode {
@@ -77,6 +81,7 @@ fn main() -> ExitCode {
         Cmd::Report(a) => cmd_report::run(a),
         Cmd::Plot(a) => cmd_plot::run(a),
         Cmd::Render(a) => cmd_render::run(a),
+        Cmd::Orders(a) => cmd_orders::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

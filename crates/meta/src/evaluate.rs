@@ -44,6 +44,17 @@ impl EvalConfig {
 /// Play `cfg.episodes` fixed episodes of each of `tasks` with `policy` and summarize the team
 /// returns (one sample per episode, all tasks pooled). The env's task is restored afterwards.
 pub fn evaluate<P: Policy>(env: &mut Env, tasks: &[Task], policy: &mut P, cfg: &EvalConfig) -> Result<Summary> {
+    Ok(summarize(&evaluate_returns(env, tasks, policy, cfg)?))
+}
+
+/// The team return of every episode [`evaluate`] plays, task by task, episode by episode: for
+/// paired comparisons of two policies on the same episodes.
+pub fn evaluate_returns<P: Policy>(
+    env: &mut Env,
+    tasks: &[Task],
+    policy: &mut P,
+    cfg: &EvalConfig,
+) -> Result<Vec<f64>> {
     let keep = *env.task();
     let mut ro = Rollout::new(env);
     let mut returns = Vec::with_capacity(tasks.len() * cfg.episodes);
@@ -58,5 +69,5 @@ pub fn evaluate<P: Policy>(env: &mut Env, tasks: &[Task], policy: &mut P, cfg: &
         }
     }
     env.set_task(keep)?;
-    Ok(summarize(&returns))
+    Ok(returns)
 }

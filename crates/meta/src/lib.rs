@@ -11,7 +11,7 @@ pub mod streams;
 pub mod train;
 
 pub use error::{Error, Result};
-pub use evaluate::{evaluate, EvalConfig};
+pub use evaluate::{evaluate, evaluate_returns, EvalConfig};
 pub use gate::{GateConfig, GateProgress, GateState};
 pub use learner::{LearnReward, Learner, Schedule};
 pub use state::{Base, RngPos, Slot, TrainState};
