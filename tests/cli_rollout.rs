@@ -194,3 +194,29 @@ fn tasks_lists_the_catalogue() {
     assert!(s.contains("4\t(2,0,1)\ttest") && s.contains("3\t(1,2,0)\ttrain"), "{s}");
     assert_eq!(s.lines().filter(|l| l.contains("train") && !l.starts_with('#') && !l.starts_with("task")).count(), 4);
 }
+
+#[test]
+fn orders_tables_and_bad_input() {
+    let md = tmp("orders.md");
+    let o = chrono(&[
+        "orders", "--agents", "3", "--beta", "3", "--tasks", "4", "--wrong", "0,4", "--episodes", "3",
+        "--planner-samples", "8", "--planner-iterations", "1", "--out", md.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&md).unwrap();
+    assert_eq!(text, String::from_utf8(o.stdout).unwrap());
+    // Task 4 is scored; its wrong orders are 0 only (never itself); every episode at or above scripted.
+    assert!(text.contains("wrong orders planned for: 0,4"), "{text}");
+    assert!(text.lines().any(|l| l.starts_with("| 4 (2,0,1) |") && l.ends_with("| 3/3 |")), "{text}");
+    for (args, needle) in [
+        (vec!["orders", "--tasks", "6"], "--tasks 6: must be between 0 and 5"),
+        (vec!["orders", "--wrong", "x"], "--wrong x: must be task indices or none"),
+        (vec!["orders", "--planner-horizon", "0"], "--planner-horizon 0: must be between 1 and 1000"),
+        (vec!["orders", "--episodes", "0"], "--episodes 0: must be at least 1"),
+    ] {
+        let r = chrono(&args);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle) && err.trim().lines().count() == 1, "{args:?}: {err}");
+    }
+}

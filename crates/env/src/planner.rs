@@ -63,7 +63,7 @@ pub struct PlannerConfig {
 
 impl Default for PlannerConfig {
     fn default() -> Self {
-        PlannerConfig { samples: 64, horizon: 25, iterations: 3, elites: 8, init_std: 0.5 }
+        PlannerConfig { samples: 64, horizon: 25, iterations: 3, elites: 8, init_std: 0.2 }
     }
 }
 
