@@ -12,7 +12,8 @@
 # A task that was cancelled, preempted or failed is resubmitted alone (sbatch --array=3
 # scripts/slurm_array.sh): ARRAY below names the whole array, so it keeps its shard; its
 # finished runs are skipped and a stopped run resumes from its saved state, exactly. Keep
-# ARRAY equal to the --array line.
+# ARRAY equal to the --array line. Extra arguments go to `chrono experiment` (`--plan` lists the
+# task's runs without running them); CHRONO=path/to/chrono overrides the binary.
 #SBATCH --job-name=chrono-paper
 #SBATCH --array=0-4
 #SBATCH --cpus-per-task=2
@@ -22,4 +23,4 @@
 set -euo pipefail
 ARRAY=0-4
 cd "${SLURM_SUBMIT_DIR:-.}"
-exec target/release/chrono experiment --config configs/paper.toml --out runs/paper --array "$ARRAY"
+exec "${CHRONO:-target/release/chrono}" experiment --config configs/paper.toml --out runs/paper --array "$ARRAY" "$@"
