@@ -43,6 +43,8 @@ pub struct BatchEnv {
     obs: Vec<f32>,
     rewards: Vec<f64>,
     rngs: Vec<ChaCha8Rng>,
+    /// The last observation of the episode that just ended, when kept ([`BatchEnv::keep_final_obs`]).
+    final_obs: Option<Vec<f32>>,
 }
 
 impl BatchEnv {
@@ -95,6 +97,7 @@ impl BatchEnv {
             obs: vec![0.0; n_envs * n * obs_dim(n)],
             rewards: vec![0.0; n_envs * n],
             rngs: (0..n_envs).map(|e| Self::env_rng(seed, e)).collect(),
+            final_obs: None,
         })
     }
 
@@ -230,6 +233,12 @@ impl BatchEnv {
         }
         self.t += 1;
         if self.t >= self.cfg.scenario.episode_len {
+            if let Some(mut last) = self.final_obs.take() {
+                self.occupancy();
+                self.observe();
+                std::mem::swap(&mut last, &mut self.obs);
+                self.final_obs = Some(last);
+            }
             self.reset_all_keep_rewards();
             return true;
         }
@@ -315,6 +324,41 @@ impl BatchEnv {
     pub fn rewards(&self) -> &[f64] {
         &self.rewards
     }
+    /// Keep the last observation of every episode (off by default): when a step ends the
+    /// episode, [`BatchEnv::final_obs`] then holds its observations, in the layout of
+    /// [`BatchEnv::obs`], while `obs()` holds the first of the next episode. A learner that
+    /// bootstraps from the state a truncated episode ended in needs it; it costs one more
+    /// observation pass per episode.
+    pub fn keep_final_obs(&mut self, keep: bool) {
+        self.final_obs = keep.then(|| vec![0.0; self.obs.len()]);
+    }
+    /// The observations the last finished episode ended with (see [`BatchEnv::keep_final_obs`]);
+    /// `None` when they are not kept. Before the first episode ends it is all zeros.
+    pub fn final_obs(&self) -> Option<&[f32]> {
+        self.final_obs.as_deref()
+    }
+    /// Reseed every world as [`BatchEnv::new`] does (world `e` from [`BatchEnv::env_rng`]`(seed,
+    /// e)`); takes effect at the next [`BatchEnv::reset_all`].
+    pub fn reseed(&mut self, seed: u64) {
+        for (e, r) in self.rngs.iter_mut().enumerate() {
+            *r = Self::env_rng(seed, e);
+        }
+    }
+    /// Give world `e` its own reset stream, e.g. `BatchEnv::env_rng(s, 0)`, which is the reset
+    /// stream of a single-world rollout seeded `s`; takes effect at the next reset.
+    pub fn set_env_rng(&mut self, e: usize, rng: ChaCha8Rng) -> Result<(), EnvError> {
+        let n_envs = self.n_envs;
+        let slot = self
+            .rngs
+            .get_mut(e)
+            .ok_or_else(|| EnvError::range("env", e, format!("must be below the batch's {n_envs} worlds")))?;
+        *slot = rng;
+        Ok(())
+    }
+    /// Steps taken in the current episode (shared by all worlds).
+    pub fn t(&self) -> usize {
+        self.t
+    }
     /// Number of worlds.
     pub fn n_envs(&self) -> usize {
         self.n_envs
@@ -322,5 +366,80 @@ impl BatchEnv {
     /// Number of agents per world.
     pub fn n_agents(&self) -> usize {
         self.n
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::policy::{Policy, RandomPolicy};
+    use crate::scenario::ScenarioParams;
+
+    /// Two worlds, 3 agents, a short episode, random actions from seed 3 (feature-major).
+    fn setup(episode_len: usize) -> (EnvConfig, Task, BatchEnv) {
+        let sp = ScenarioParams { episode_len, ..Default::default() };
+        let cfg = EnvConfig { scenario: sp, ..Default::default() };
+        let task = Task::from_index(3, 2).unwrap();
+        let b = BatchEnv::new(&cfg, task, 2, 7).unwrap();
+        (cfg, task, b)
+    }
+
+    fn world_actions(actions: &[f32], e: usize, ne: usize) -> Vec<f32> {
+        (0..6).map(|c| actions[c * ne + e]).collect()
+    }
+
+    #[test]
+    fn final_obs_is_the_last_observation_of_the_episode() {
+        let (cfg, task, mut b) = setup(4);
+        b.keep_final_obs(true);
+        b.reset_all();
+        let mut single = cfg.init(task).unwrap();
+        let mut rng1 = BatchEnv::env_rng(7, 1);
+        single.reset(&mut rng1);
+        let mut arng = ChaCha8Rng::seed_from_u64(3);
+        let mut a = vec![0f32; 12];
+        let mut one = vec![0f32; 3 * obs_dim(3)];
+        for step in 1..=8 {
+            RandomPolicy.act(&[], &mut a, &mut arng);
+            let done = b.step(&a);
+            let single_done = single.step(&world_actions(&a, 1, 2));
+            assert_eq!(done, single_done, "step {step}");
+            if done {
+                let fin = b.final_obs().unwrap();
+                for (c, o) in one.iter_mut().enumerate() {
+                    *o = fin[c * 2 + 1];
+                }
+                assert_eq!(one, single.obs(), "step {step}: final observation of world 1");
+                single.reset(&mut rng1);
+            }
+            b.obs_env(1, &mut one);
+            assert_eq!(one, single.obs(), "step {step}: observation of world 1");
+        }
+        b.keep_final_obs(false);
+        assert!(b.final_obs().is_none());
+    }
+
+    #[test]
+    fn worlds_can_be_seeded_one_by_one() {
+        let (cfg, task, mut b) = setup(25);
+        b.set_env_rng(0, BatchEnv::env_rng(41, 0)).unwrap();
+        b.reset_all();
+        let mut single = cfg.init(task).unwrap();
+        single.reset(&mut BatchEnv::env_rng(41, 0));
+        let mut one = vec![0f32; 3 * obs_dim(3)];
+        b.obs_env(0, &mut one);
+        assert_eq!(one, single.obs(), "world 0 follows its own stream");
+        let e = b.set_env_rng(2, BatchEnv::env_rng(1, 0)).unwrap_err().to_string();
+        assert_eq!(e, "env = 2: must be below the batch's 2 worlds");
+        // reseed goes back to the streams of `new`.
+        b.reseed(7);
+        b.reset_all();
+        let fresh = {
+            let (_, _, mut f) = setup(25);
+            f.reset_all();
+            f
+        };
+        assert_eq!(b.obs(), fresh.obs());
+        assert_eq!(b.t(), 0);
     }
 }
