@@ -34,7 +34,7 @@ pub mod svg;
 
 pub use episode::{Episode, Frame, Recorder};
 pub use error::RenderError;
-pub use raster::{encode_gif, render_frames_rgb, render_gif};
+pub use raster::{encode_gif, render_frames_rgb, render_gif, render_last_frame_rgb};
 pub use style::{Rgb, Style, PALETTE};
 pub use svg::render_svg;
 

@@ -198,6 +198,23 @@ pub fn render_frames_rgb(ep: &Episode, style: &Style) -> Result<(u32, u32, Vec<V
     paint(&scene::build(ep, style))
 }
 
+/// The episode's last frame alone as RGB bytes (`width * height * 3`), with the canvas size:
+/// the last picture of [`render_frames_rgb`], painting only it. A viewer that shows an episode
+/// step by step calls this after every step, at the cost of one frame instead of all so far.
+pub fn render_last_frame_rgb(ep: &Episode, style: &Style) -> Result<(u32, u32, Vec<u8>), RenderError> {
+    ep.validate()?;
+    style.validate()?;
+    let sc = scene::build(ep, style);
+    let painter = Painter::new()?;
+    let last = sc.frames.len() - 1;
+    let mut cv = Canvas::new(sc.width as usize, sc.height as usize);
+    let trails = sc.trails.iter().filter(|(from, _)| *from <= last).map(|(_, s)| s);
+    for s in sc.statics.iter().chain(trails).chain(&sc.frames[last]).chain(&sc.overlay) {
+        painter.shape(&mut cv, s);
+    }
+    Ok((sc.width, sc.height, cv.to_rgb8()))
+}
+
 fn paint(sc: &scene::Scene) -> Result<(u32, u32, Vec<Vec<u8>>), RenderError> {
     let painter = Painter::new()?;
     let mut base = Canvas::new(sc.width as usize, sc.height as usize);
@@ -431,6 +448,18 @@ mod tests {
         };
         assert_eq!(red_near(&still(state([(0.0, 0.0), (0.2, 0.0), (0.7, 0.7)]))), (true, true));
         assert_eq!(red_near(&still(state([(0.0, 0.0), (0.4, 0.0), (0.7, 0.7)]))), (false, false));
+    }
+
+    #[test]
+    fn the_last_frame_alone_is_the_last_of_all_frames() {
+        let full = scripted(3, 4, 2);
+        let style = Style::default();
+        for len in [1, 2, 13, full.frames.len()] {
+            let mut ep = full.clone();
+            ep.frames.truncate(len);
+            let (w, h, all) = render_frames_rgb(&ep, &style).unwrap();
+            assert_eq!(render_last_frame_rgb(&ep, &style).unwrap(), (w, h, all[len - 1].clone()), "{len} frames");
+        }
     }
 
     #[test]
