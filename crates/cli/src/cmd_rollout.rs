@@ -3,12 +3,11 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
+pub use chrono_env::rollout::rollout_rngs;
 use chrono_env::{
     Env, EnvConfig, Flow, Observer, OrderContext, Policy, RandomPolicy, Rollout, ScenarioParams, ScriptedPolicy, Task,
     Transition, ZeroPolicy,
 };
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 
 use crate::atomic::AtomicFile;
 use crate::usage::{arg_error, Usage};
@@ -45,15 +44,6 @@ pub struct Args {
     /// Trace CSV to write.
     #[arg(long)]
     out: PathBuf,
-}
-
-/// The reset stream and the policy stream of a rollout seed (distinct ChaCha8 streams).
-pub fn rollout_rngs(seed: u64) -> (ChaCha8Rng, ChaCha8Rng) {
-    let mut env_rng = ChaCha8Rng::seed_from_u64(seed);
-    env_rng.set_stream(0);
-    let mut policy_rng = ChaCha8Rng::seed_from_u64(seed);
-    policy_rng.set_stream(1);
-    (env_rng, policy_rng)
 }
 
 /// Build a world for `--agents`, `--beta`, `--task`, naming the flag at fault.

@@ -1,12 +1,24 @@
 //! The one episode loop. Training, evaluation, tracing and the Reptile inner loop all run
 //! episodes through [`Rollout::episode`] and differ only in their policy and observer.
 
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::env::Env;
 use crate::params::MAX_AGENTS;
 use crate::policy::Policy;
 use crate::state::WorldState;
+
+/// The reset stream and the policy stream of a rollout seeded `seed`: ChaCha8 streams 0 and 1
+/// of it. `chrono rollout --seed` and the Python package's `reset(seed=...)` both start from
+/// these, so the same seed gives the same episodes in both.
+pub fn rollout_rngs(seed: u64) -> (ChaCha8Rng, ChaCha8Rng) {
+    let mut env_rng = ChaCha8Rng::seed_from_u64(seed);
+    env_rng.set_stream(0);
+    let mut policy_rng = ChaCha8Rng::seed_from_u64(seed);
+    policy_rng.set_stream(1);
+    (env_rng, policy_rng)
+}
 
 /// What one step did, handed to the observer after the env stepped.
 #[derive(Debug)]
