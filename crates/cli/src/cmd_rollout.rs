@@ -3,12 +3,11 @@ use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::Result;
+pub use chrono_env::rollout::rollout_rngs;
 use chrono_env::{
     Env, EnvConfig, Flow, Observer, OrderContext, PlannerConfig, Policy, RandomPolicy, Rollout, ScenarioParams,
     ScriptedPolicy, Task, Transition, ZeroPolicy,
 };
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 
 use crate::atomic;
 use crate::signals;
@@ -115,14 +114,6 @@ pub struct PlannerChoice {
     pub order: Option<Task>,
 }
 
-/// The reset stream and the policy stream of a rollout seed (distinct ChaCha8 streams).
-pub fn rollout_rngs(seed: u64) -> (ChaCha8Rng, ChaCha8Rng) {
-    let mut env_rng = ChaCha8Rng::seed_from_u64(seed);
-    env_rng.set_stream(0);
-    let mut policy_rng = ChaCha8Rng::seed_from_u64(seed);
-    policy_rng.set_stream(1);
-    (env_rng, policy_rng)
-}
 
 /// Build a world for `--agents`, `--beta`, `--task`, naming the flag at fault.
 pub fn build_env(agents: usize, beta: f64, context: &str, goal_direction: bool, task: usize) -> Result<Env> {
