@@ -1,7 +1,11 @@
 //! `chrono`: simulate, train and evaluate multi-agent chronological planning.
 //!
-//! Errors are mapped to exit codes here, once: 2 for a bad argument or config value (usage),
-//! 1 for everything else (I/O, a corrupt checkpoint, a numeric fault). Every error is one line.
+//! Errors are mapped to exit codes here, once: 2 for anything the user can fix by changing the
+//! input (an argument, a config value, a file they named: a corrupt or wrong checkpoint, an
+//! output path that must not be replaced, a run directory another process holds, a resumed run
+//! whose config.toml was edited), 1 for I/O and internal faults (a full disk, a failed read, a
+//! numeric fault in training, an unfinished experiment in `chrono report`), 130 / 143 for a run
+//! stopped by SIGINT / SIGTERM with its state saved. Every error is one line.
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
@@ -89,8 +93,34 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             let code = if e.is::<Usage>() { 2 } else { 1 };
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", one_line(&e));
             ExitCode::from(code)
         }
+    }
+}
+
+/// The error and its causes on one line, each cause once: a library error that shows its
+/// source in its own message (`candle: ...`, an OS error) is not followed by that source again.
+fn one_line(e: &anyhow::Error) -> String {
+    let mut msg = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !msg.contains(&c) {
+            msg.push_str(": ");
+            msg.push_str(&c);
+        }
+    }
+    msg.replace('\n', " ")
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn a_cause_already_in_the_message_is_not_repeated() {
+        let os = std::io::Error::from_raw_os_error(28);
+        let e = anyhow::Error::new(std::io::Error::new(os.kind(), os.to_string())).context(format!("x.csv: write: {os}"));
+        assert_eq!(super::one_line(&e), format!("x.csv: write: {os}"));
+        let e = anyhow::anyhow!("inner").context("outer");
+        assert_eq!(super::one_line(&e), "outer: inner");
     }
 }
