@@ -137,11 +137,14 @@ fn tiny_experiment_end_to_end_resume_and_shards() {
     let mut all = ids(chrono(&["experiment", "--config", s(&cfg), "--plan", "--out", s(&b)]));
     all.sort();
     assert_eq!(s0, all, "the shards cover the plan");
-    // Slurm's variables select the shard too.
+    // Slurm's variables select the shard too (those Slurm 22.05 sets for --array=0-1).
     let o = Command::new(env!("CARGO_BIN_EXE_chrono"))
         .args(["experiment", "--config", s(&cfg), "--out", s(&b)])
         .env("SLURM_ARRAY_TASK_ID", "0")
         .env("SLURM_ARRAY_TASK_COUNT", "2")
+        .env("SLURM_ARRAY_TASK_MIN", "0")
+        .env("SLURM_ARRAY_TASK_MAX", "1")
+        .env("SLURM_ARRAY_TASK_STEP", "1")
         .output()
         .unwrap();
     let err = ok(o);

@@ -170,7 +170,7 @@ fn bad_arguments_give_one_line_and_no_file() {
         (vec!["rollout", "--task", "0", "--seed", "1", "--policy", "nope", "--out", o], 2, "--policy nope"),
         (
             vec!["rollout", "--task", "0", "--seed", "1", "--out", "/nonexistent-dir/x.csv"],
-            1,
+            2,
             "--out /nonexistent-dir/x.csv",
         ),
         (vec!["rollout", "--task", "x", "--seed", "1", "--out", o], 2, "--task"),

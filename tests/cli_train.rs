@@ -136,8 +136,8 @@ fn bad_configs_fail_with_one_line_naming_the_key() {
         ("[env]\nbetta = 1.0\n", vec![], "unknown field `betta`"),
         ("[env]\nbeta = -1.0\n", vec![], "env.beta = -1"),
         ("[tasks]\ntask = 9\n", vec![], "tasks.task = 9: must be between 0 and 5"),
-        ("", vec!["--set", "maddpg.gamma=2"], "maddpg.gamma = 2"),
-        ("", vec!["--set", "schedule.update-every=0"], "schedule.update-every = 0"),
+        ("", vec!["--set", "maddpg.gamma=2"], "--set maddpg.gamma=2: must be"),
+        ("", vec!["--set", "schedule.update-every=0"], "--set schedule.update-every=0: must be"),
         ("[env\n", vec![], ":1:"),
     ] {
         let cfg = dir.join("bad.toml");
@@ -148,7 +148,8 @@ fn bad_configs_fail_with_one_line_naming_the_key() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{text}: {err}");
         assert!(err.contains(needle), "{text}: {err}");
-        assert!(err.contains("bad.toml"), "names the file: {err}");
+        // A value from the file names the file; one from --set names the --set.
+        assert!(!sets.is_empty() || err.contains("bad.toml"), "names the file: {err}");
         assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
     }
     let o = chrono(&["train", "--config", "/nonexistent.toml"]);
@@ -175,7 +176,7 @@ fn shipped_configs_parse() {
                 "/nonexistent/x",
             ]);
             let err = String::from_utf8_lossy(&o.stderr);
-            assert!(err.contains("train.episodes = 0"), "{}: {err}", p.display());
+            assert!(err.contains("--set train.episodes=0: must be at least 1"), "{}: {err}", p.display());
             n += 1;
         }
     }
@@ -252,22 +253,22 @@ fn pretrain_then_eval_end_to_end() {
         String::from_utf8_lossy(&o.stderr)
     );
 
-    // A checkpoint of the wrong shape: exit 1, the file and the tensor named.
+    // A checkpoint of the wrong shape: the user's input (exit 2), the file and the tensor named.
     let o = run_in(&work, &["eval", "--task", "4", "--checkpoint", ck.to_str().unwrap(), "--set", "maddpg.hidden=32"]);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("checkpoint.safetensors") && err.contains("actor.fc1"), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");
     // A task outside the catalogue: exit 2.
     let o = run_in(&work, &["eval", "--task", "6", "--checkpoint", ck.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--task 6: must be between 0 and 5"));
-    // A truncated checkpoint: exit 1, no panic.
+    // A truncated checkpoint: the user's input (exit 2), no panic.
     let bytes = std::fs::read(&ck).unwrap();
     let cut = work.join("cut.safetensors");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
     let o = run_in(&work, &["eval", "--task", "4", "--checkpoint", cut.to_str().unwrap(), "--config", "meta.toml"]);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("cut.safetensors") && !err.contains("panicked"), "{err}");
 }

@@ -25,6 +25,10 @@ use crate::usage::Usage;
 /// The lock file's name inside a run directory.
 pub const LOCK: &str = "run.lock";
 
+/// Reads of a held lock's file, 10 ms apart, before its holder's line is given up on (the
+/// holder writes it right after locking, so a racing second writer may find it empty).
+const HOLDER_TRIES: usize = 50;
+
 #[cfg(unix)]
 mod sys {
     use std::os::raw::c_int;
@@ -104,8 +108,17 @@ impl RunLock {
                 .open(&path)
                 .with_context(|| format!("{what} {}: cannot create", path.display()))?;
             if !try_flock(&f).with_context(|| format!("{what} {}: lock", path.display()))? {
+                // The holder writes its line just after it locks: give it that moment.
                 let mut holder = String::new();
-                let _ = f.read_to_string(&mut holder);
+                for _ in 0..HOLDER_TRIES {
+                    holder.clear();
+                    let _ = std::io::Seek::rewind(&mut f);
+                    let _ = f.read_to_string(&mut holder);
+                    if !holder.trim().is_empty() {
+                        break;
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(10));
+                }
                 let holder = holder.trim();
                 let holder = if holder.is_empty() { "another process".to_string() } else { holder.to_string() };
                 return Err(Usage(format!(

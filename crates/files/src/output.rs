@@ -21,14 +21,24 @@ fn refused(path: &Path, reason: impl Into<String>) -> Error {
 
 /// Classify `path` (see [`Target`]). `-` is standard output. A directory, a socket, a block
 /// device and a symlink to nothing are refused: replacing them would destroy what the path
-/// was, and writing into them is not what the user meant.
+/// was, and writing into them is not what the user meant. So is a file in a folder that does
+/// not exist (said before anything is computed, not as a failed temp file).
 pub fn classify(path: &Path) -> Result<Target> {
     if path == Path::new("-") {
         return Ok(Target::Stream(PathBuf::from("/dev/stdout")));
     }
     let link = match std::fs::symlink_metadata(path) {
         Ok(m) => m,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Target::Replace(path.to_path_buf())),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            let dir = match path.parent() {
+                Some(p) if !p.as_os_str().is_empty() => p,
+                _ => Path::new("."),
+            };
+            if !dir.is_dir() {
+                return Err(refused(path, format!("its folder {} does not exist", dir.display())));
+            }
+            return Ok(Target::Replace(path.to_path_buf()));
+        }
         Err(e) => return Err(Error::io(path, "stat")(e)),
     };
     let meta = match std::fs::metadata(path) {
@@ -93,6 +103,8 @@ mod tests {
         let e = classify(&dangling).unwrap_err().to_string();
         assert!(e.contains("which does not exist"), "{e}");
         assert!(classify(&d).unwrap_err().to_string().contains("is a directory"));
+        let e = classify(&d.join("missing/f.csv")).unwrap_err().to_string();
+        assert!(e.ends_with(&format!("f.csv: its folder {} does not exist", d.join("missing").display())), "{e}");
         assert_eq!(classify(Path::new("/dev/null")).unwrap(), Target::Stream("/dev/null".into()));
         assert_eq!(classify(Path::new("-")).unwrap(), Target::Stream("/dev/stdout".into()));
     }

@@ -116,7 +116,7 @@ fn bad_inputs_are_typed_errors() {
     let mut short = s[0].clone();
     short.mean.pop();
     assert!(matches!(plot_curves(&[short], &spec, dir.path().join("fig.svg")), Err(Error::Plot { .. })));
-    // A directory that does not exist.
+    // A directory that does not exist: refused before drawing, naming the folder.
     let err = plot_curves(&s, &spec, dir.path().join("no/such/dir/fig.png")).unwrap_err();
-    assert!(matches!(err, Error::Plot { .. }), "{err:?}");
+    assert!(matches!(err, Error::Write(_)) && err.to_string().contains("does not exist"), "{err:?}");
 }
