@@ -254,7 +254,7 @@ pub fn shard(arg: Option<&str>, array: Option<&str>, env: &dyn Env) -> Result<Op
                 let ids: Vec<u64> = (min..=max).step_by(step as usize).collect();
                 if count.is_some_and(|c| c != ids.len() as u64) {
                     return Err(Usage(format!(
-                        "SLURM_ARRAY_TASK_COUNT={} but SLURM_ARRAY_TASK_MIN/MAX/STEP = {min}/{max}/{step} span {} ids:                          the array is a list; pass its spec, --array SPEC (the value given to sbatch --array, e.g. --array 0,3)",
+                        "SLURM_ARRAY_TASK_COUNT={} but SLURM_ARRAY_TASK_MIN/MAX/STEP = {min}/{max}/{step} span {} ids: the array is a list; pass its spec, --array SPEC (the value given to sbatch --array, e.g. --array 0,3)",
                         count.unwrap_or(0),
                         ids.len()
                     ))
