@@ -101,7 +101,7 @@ fn tiny_training_run_writes_its_outputs_and_repeats_bit_for_bit() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(
-        err.contains("planner.samples = 0: must be between 1 and 65536") && err.trim().lines().count() == 1,
+        err.contains("--set planner.samples=0: must be between 1 and 65536") && err.trim().lines().count() == 1,
         "{err}"
     );
     assert!(!bad.exists());
