@@ -263,7 +263,8 @@ fn bad_overrides_are_refused_before_any_run() {
 #[test]
 fn shipped_experiment_plans() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let plan = chrono(&["experiment", "--config", s(&root.join("configs/paper.toml")), "--plan", "--out", "/nonexistent/p"]);
+    let plan =
+        chrono(&["experiment", "--config", s(&root.join("configs/paper.toml")), "--plan", "--out", "/nonexistent/p"]);
     let text = String::from_utf8(plan.stdout).unwrap();
     assert_eq!(text.lines().count(), 40, "10 pre-trainings + 30 fine-tunings:\n{text}");
     for b in ["0.0", "1.5", "2.0", "3.0"] {

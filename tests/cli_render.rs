@@ -65,7 +65,11 @@ fn bad_arguments_give_one_line_and_no_file() {
         (vec!["render", "--task", "6", "--out", s], 2, "--task 6: must be between 0 and 5"),
         (vec!["render", "--task", "0", "--policy", "nope", "--out", s], 2, "--policy nope"),
         (vec!["render", "--task", "0", "--size", "10", "--out", s], 2, "--size 10: must be between 160 and 2000"),
-        (vec!["render", "--task", "0", "--out", "/nonexistent-dir/ep.svg"], 2, "--out /nonexistent-dir/ep.svg: its folder /nonexistent-dir does not exist"),
+        (
+            vec!["render", "--task", "0", "--out", "/nonexistent-dir/ep.svg"],
+            2,
+            "--out /nonexistent-dir/ep.svg: its folder /nonexistent-dir does not exist",
+        ),
         (vec!["render", "--task", "0", "--out", "/nonexistent-dir/ep.gif"], 2, "--out /nonexistent-dir/ep.gif"),
     ] {
         let r = chrono(&args);

@@ -199,8 +199,23 @@ fn tasks_lists_the_catalogue() {
 fn orders_tables_and_bad_input() {
     let md = tmp("orders.md");
     let o = chrono(&[
-        "orders", "--agents", "3", "--beta", "3", "--tasks", "4", "--wrong", "0,4", "--episodes", "3",
-        "--planner-samples", "8", "--planner-iterations", "1", "--out", md.to_str().unwrap(),
+        "orders",
+        "--agents",
+        "3",
+        "--beta",
+        "3",
+        "--tasks",
+        "4",
+        "--wrong",
+        "0,4",
+        "--episodes",
+        "3",
+        "--planner-samples",
+        "8",
+        "--planner-iterations",
+        "1",
+        "--out",
+        md.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = std::fs::read_to_string(&md).unwrap();

@@ -126,7 +126,19 @@ fn two_resumes_of_one_run_and_a_changed_config() {
     let whole = d.join("whole");
     ok(&["train", "--config", s(&cfg), "--seed", "3", "--out", s(&whole), "--episodes", "120"]);
     let run = d.join("run");
-    let o = chrono(&["train", "--config", s(&cfg), "--seed", "3", "--out", s(&run), "--episodes", "120", "--stop-after", "6"]);
+    let o = chrono(&[
+        "train",
+        "--config",
+        s(&cfg),
+        "--seed",
+        "3",
+        "--out",
+        s(&run),
+        "--episodes",
+        "120",
+        "--stop-after",
+        "6",
+    ]);
     assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
     // A config.toml edited by hand is refused, naming the key; put back, it resumes.
     let cfg_file = run.join("config.toml");
@@ -144,10 +156,7 @@ fn two_resumes_of_one_run_and_a_changed_config() {
     let refused = outs.iter().filter(|o| !o.status.success()).count();
     for o in &outs {
         let e = stderr(o);
-        assert!(
-            o.status.success() || (o.status.code() == Some(2) && e.contains("in use by PID")),
-            "{e}"
-        );
+        assert!(o.status.success() || (o.status.code() == Some(2) && e.contains("in use by PID")), "{e}");
         assert!(!e.contains("Directory not empty") && !e.contains("cannot remove"), "{e}");
     }
     assert!(refused <= 1);
@@ -266,7 +275,9 @@ fn sigint_to_an_experiment_stops_its_runs_and_a_rerun_matches() {
 #[test]
 fn out_onto_a_symlink_a_fifo_and_a_directory() {
     let d = tmp("out");
-    let rollout = |out: &Path| chrono(&["rollout", "--task", "4", "--seed", "1", "--episodes", "3", "--policy", "scripted", "--out", s(out)]);
+    let rollout = |out: &Path| {
+        chrono(&["rollout", "--task", "4", "--seed", "1", "--episodes", "3", "--policy", "scripted", "--out", s(out)])
+    };
     let plain = d.join("plain.csv");
     assert!(rollout(&plain).status.success());
     let expected = std::fs::read(&plain).unwrap();
@@ -314,7 +325,19 @@ fn out_onto_a_symlink_a_fifo_and_a_directory() {
 fn sigint_during_a_long_rollout_removes_its_temp_file() {
     let d = tmp("rolloutsig");
     let out = d.join("trace.csv");
-    let mut c = spawn(&["rollout", "--task", "4", "--seed", "1", "--episodes", "10000000", "--policy", "random", "--out", s(&out)]);
+    let mut c = spawn(&[
+        "rollout",
+        "--task",
+        "4",
+        "--seed",
+        "1",
+        "--episodes",
+        "10000000",
+        "--policy",
+        "random",
+        "--out",
+        s(&out),
+    ]);
     // Wait until the temp file beside --out has grown, then interrupt.
     let t0 = Instant::now();
     while temps(&d).is_empty() {
@@ -368,7 +391,19 @@ fn a_full_small_file_system_loses_nothing_and_leaves_no_temp_file() {
     };
     let cfg = tiny_cfg(&d);
     // A rollout larger than the disk: one clean error, --out untouched, no temp file.
-    let o = chrono(&["rollout", "--task", "4", "--seed", "1", "--episodes", "400", "--policy", "random", "--out", s(&mnt.join("t.csv"))]);
+    let o = chrono(&[
+        "rollout",
+        "--task",
+        "4",
+        "--seed",
+        "1",
+        "--episodes",
+        "400",
+        "--policy",
+        "random",
+        "--out",
+        s(&mnt.join("t.csv")),
+    ]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let e = stderr(&o);
     assert_eq!(e.matches("No space left on device").count(), 1, "said once: {e}");
@@ -414,7 +449,10 @@ fn messages_name_what_is_wrong_once_with_exit_2() {
         e
     };
     // Values from --set and from flags are theirs, not the config file's.
-    fails(&["train", "--config", s(&cfg), "--set", "env.beta=-1"], "error: --set env.beta=-1: must be a finite number >= 0");
+    fails(
+        &["train", "--config", s(&cfg), "--set", "env.beta=-1"],
+        "error: --set env.beta=-1: must be a finite number >= 0",
+    );
     fails(&["train", "--config", s(&cfg), "--episodes", "0"], "error: --episodes 0: must be at least 1");
     fails(&["train", "--config", s(&cfg), "--set", "env=3"], "`env` is a section of keys, not a value");
     fails(&["train", "--config", s(&cfg), "--set", "env.context=orcale"], "(did you mean \"oracle\"?)");
@@ -425,12 +463,18 @@ fn messages_name_what_is_wrong_once_with_exit_2() {
     // Checkpoints: a directory, a corrupt file (named once, exit 2).
     let run = d.join("run");
     ok(&["train", "--config", s(&cfg), "--episodes", "4", "--out", s(&run)]);
-    fails(&["eval", "--task", "5", "--checkpoint", s(&run), "--episodes", "2"], "is a directory, not a checkpoint file: pass");
+    fails(
+        &["eval", "--task", "5", "--checkpoint", s(&run), "--episodes", "2"],
+        "is a directory, not a checkpoint file: pass",
+    );
     let bad = d.join("bad.safetensors");
     std::fs::write(&bad, b"not a checkpoint").unwrap();
     let e = fails(&["eval", "--task", "5", "--checkpoint", s(&bad), "--episodes", "2"], "not a valid safetensors file");
     assert_eq!(e.matches(s(&bad)).count(), 1, "the path once: {e}");
-    let e = fails(&["rollout", "--task", "4", "--seed", "1", "--policy", s(&bad), "--out", s(&d.join("t.csv"))], "--policy");
+    let e = fails(
+        &["rollout", "--task", "4", "--seed", "1", "--policy", s(&bad), "--out", s(&d.join("t.csv"))],
+        "--policy",
+    );
     assert_eq!(e.matches(s(&bad)).count(), 1, "the path once: {e}");
     // A refused experiment writes nothing.
     let out = d.join("exp-out");

@@ -122,7 +122,8 @@ fn the_gate_runs_every_k_training_episodes_and_fits_the_budget() {
 fn gated_fine_tuning_counts_its_comparison_episodes_in_the_budget_and_differs() {
     let run = |gate_every: u64| {
         let (l, mut env) = learner(2);
-        let ft = FinetuneConfig { episodes: 12, eval_every: 2, gate_every, gate_episodes: 1, ..FinetuneConfig::paper() };
+        let ft =
+            FinetuneConfig { episodes: 12, eval_every: 2, gate_every, gate_episodes: 1, ..FinetuneConfig::paper() };
         let mut rows = Rows(Vec::new());
         let (l, _) = finetune(
             l.maddpg,

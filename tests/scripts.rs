@@ -77,7 +77,8 @@ fn decompose_return_splits_a_rollouts_team_return() {
     }
     for (k, (policy, beta, trace)) in runs.iter().enumerate() {
         let out = ok(script("python3", "decompose_return.py", &[beta, "2,0,1", s(trace)], &[]));
-        let row = out.lines().find(|l| l.starts_with(s(trace))).unwrap_or_else(|| panic!("no row for the trace: {out}"));
+        let row =
+            out.lines().find(|l| l.starts_with(s(trace))).unwrap_or_else(|| panic!("no row for the trace: {out}"));
         let f: Vec<f64> = row.split(" | ").skip(1).map(|v| v.split(' ').next().unwrap().parse().unwrap()).collect();
         let (ret, distance, order, collisions) = (f[0], f[1], f[2], f[3]);
         let tol = 0.015; // the script prints two decimals
@@ -176,7 +177,10 @@ fn slurm_array_task_runs_one_seed_of_the_paper_protocol() {
     let text = std::fs::read_to_string(root().join("scripts/slurm_array.sh")).unwrap();
     let paper = std::fs::read_to_string(root().join("configs/paper.toml")).unwrap();
     let seeds: u64 = paper.lines().find_map(|l| l.strip_prefix("seeds = ")).unwrap().trim().parse().unwrap();
-    assert!(text.contains(&format!("#SBATCH --array=0-{}", seeds - 1)), "one array task per seed of configs/paper.toml");
+    assert!(
+        text.contains(&format!("#SBATCH --array=0-{}", seeds - 1)),
+        "one array task per seed of configs/paper.toml"
+    );
     // Array task 1 of 5 (--plan: list its runs, run nothing): seed 2's pre-trainings and fine-tunings.
     let repo = root();
     let vars = [

@@ -107,7 +107,9 @@ pub fn run(a: Args) -> Result<()> {
         if p.is_dir() {
             let hint = p.join(CHECKPOINT);
             let hint = if hint.is_file() { format!(": pass {}", hint.display()) } else { String::new() };
-            return Err(Usage(format!("--checkpoint {}: is a directory, not a checkpoint file{hint}", p.display())).into());
+            return Err(
+                Usage(format!("--checkpoint {}: is a directory, not a checkpoint file{hint}", p.display())).into()
+            );
         }
         if !p.is_file() {
             return Err(Usage(format!("--checkpoint {}: no such file", p.display())).into());

@@ -114,7 +114,6 @@ pub struct PlannerChoice {
     pub order: Option<Task>,
 }
 
-
 /// Build a world for `--agents`, `--beta`, `--task`, naming the flag at fault.
 pub fn build_env(agents: usize, beta: f64, context: &str, goal_direction: bool, task: usize) -> Result<Env> {
     chrono_env::task::check_agents("agents", agents).map_err(|e| arg_error("agents", e))?;

@@ -207,8 +207,11 @@ pub fn parse_with_flags(name: &str, text: &str, sets: &[String], flags: &[(Strin
         return Err(Usage(format!("{name}{line}: {}", explain(e.message()))).into());
     }
     // Every override with where it came from.
-    let overrides: Vec<(String, &str)> =
-        sets.iter().map(|s| (format!("--set {s}"), s.as_str())).chain(flags.iter().map(|(f, s)| (f.clone(), s.as_str()))).collect();
+    let overrides: Vec<(String, &str)> = sets
+        .iter()
+        .map(|s| (format!("--set {s}"), s.as_str()))
+        .chain(flags.iter().map(|(f, s)| (f.clone(), s.as_str())))
+        .collect();
     // One override at a time, so that a bad value is reported with the override that gave it
     // (serde's message for a bad enum value names neither the key nor the line).
     for (origin, s) in &overrides {
@@ -300,8 +303,7 @@ fn edit_distance(a: &str, b: &str) -> usize {
 
 /// `--set a.b=value`: the value is TOML (`3`, `1.5`, `true`, `[0, 1]`, `"x"`), or else a string.
 fn apply_set(table: &mut toml::Table, set: &str) -> Result<()> {
-    let (key, raw) =
-        set.split_once('=').ok_or_else(|| Usage("must be KEY=VALUE, e.g. env.beta=1.5".to_string()))?;
+    let (key, raw) = set.split_once('=').ok_or_else(|| Usage("must be KEY=VALUE, e.g. env.beta=1.5".to_string()))?;
     let key = key.trim();
     if raw.trim().parse::<u64>().is_ok_and(|v| v > i64::MAX as u64) {
         return Err(Usage(format!("must be at most {} (TOML integers are signed 64-bit)", i64::MAX)).into());
@@ -323,7 +325,9 @@ fn apply_set(table: &mut toml::Table, set: &str) -> Result<()> {
         }
         if let Some(section) = at.and_then(|t| t.get(parts[parts.len() - 1])).and_then(|v| v.as_table()) {
             let example = section.keys().next().map(|k| format!(", e.g. --set {key}.{k}=...")).unwrap_or_default();
-            return Err(Usage(format!("`{key}` is a section of keys, not a value; set one of its keys{example}")).into());
+            return Err(
+                Usage(format!("`{key}` is a section of keys, not a value; set one of its keys{example}")).into()
+            );
         }
     }
     let mut t = table;
@@ -466,7 +470,10 @@ mod tests {
         assert!(e.starts_with("x.toml:2: unknown variant `PD`"), "{e}");
         // The scripted prior holds back at the context's wait distance: no context, an error.
         let e = parse("x.toml", "", &["maddpg.actor-prior=scripted".into()]).unwrap_err().to_string();
-        assert!(e.starts_with("--set maddpg.actor-prior=scripted: holds agents back") && e.contains("env.context"), "{e}");
+        assert!(
+            e.starts_with("--set maddpg.actor-prior=scripted: holds agents back") && e.contains("env.context"),
+            "{e}"
+        );
         let sets = [
             "maddpg.actor-prior=scripted".into(),
             "env.context=inferred".into(),
@@ -489,7 +496,10 @@ mod tests {
         let e = parse("x.toml", "[env]\nbeta = -1.0\n", &["env.agents=3".into()]).unwrap_err().to_string();
         assert_eq!(e, "x.toml: env.beta = -1: must be a finite number >= 0");
         let e = parse("x.toml", "", &["env=3".into()]).unwrap_err().to_string();
-        assert!(e.starts_with("--set env=3: `env` is a section of keys, not a value; set one of its keys, e.g. --set env."), "{e}");
+        assert!(
+            e.starts_with("--set env=3: `env` is a section of keys, not a value; set one of its keys, e.g. --set env."),
+            "{e}"
+        );
         let e = err("env = 3\n");
         assert!(e.ends_with("expected a table of keys"), "{e}");
         let e = parse("x.toml", "", &["env.context=orcale".into()]).unwrap_err().to_string();

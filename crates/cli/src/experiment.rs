@@ -263,9 +263,10 @@ pub fn shard(arg: Option<&str>, array: Option<&str>, env: &dyn Env) -> Result<Op
                 ids
             }
         };
-        let i = ids.iter().position(|&t| t == id).ok_or_else(|| {
-            Usage(format!("SLURM_ARRAY_TASK_ID={id} is not one of the array's task ids {ids:?}"))
-        })?;
+        let i = ids
+            .iter()
+            .position(|&t| t == id)
+            .ok_or_else(|| Usage(format!("SLURM_ARRAY_TASK_ID={id} is not one of the array's task ids {ids:?}")))?;
         return Ok(Some((i as u64, ids.len() as u64)));
     }
     if array.is_some() {

@@ -118,7 +118,8 @@ mod tests {
     #[test]
     fn a_cause_already_in_the_message_is_not_repeated() {
         let os = std::io::Error::from_raw_os_error(28);
-        let e = anyhow::Error::new(std::io::Error::new(os.kind(), os.to_string())).context(format!("x.csv: write: {os}"));
+        let e =
+            anyhow::Error::new(std::io::Error::new(os.kind(), os.to_string())).context(format!("x.csv: write: {os}"));
         assert_eq!(super::one_line(&e), format!("x.csv: write: {os}"));
         let e = anyhow::anyhow!("inner").context("outer");
         assert_eq!(super::one_line(&e), "outer: inner");

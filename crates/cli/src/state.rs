@@ -253,7 +253,8 @@ fn config_diff(then: &toml::Table, now: &toml::Table) -> Vec<String> {
     keys.into_iter()
         .filter(|k| a.get(*k) != b.get(*k))
         .map(|k| {
-            let show = |m: &std::collections::BTreeMap<String, String>| m.get(k).cloned().unwrap_or_else(|| "(absent)".into());
+            let show =
+                |m: &std::collections::BTreeMap<String, String>| m.get(k).cloned().unwrap_or_else(|| "(absent)".into());
             format!("{k} = {} (was {})", show(&b), show(&a))
         })
         .collect()
@@ -269,7 +270,8 @@ fn check_pinned(run_dir: &Path, pinned: &[u8], state_dir: &Path) -> Result<()> {
     }
     let parse = |b: &[u8], what: &Path| -> Result<toml::Table> {
         let text = std::str::from_utf8(b).map_err(|_| anyhow!("{}: not UTF-8", what.display()))?;
-        text.parse::<toml::Table>().map_err(|e| crate::usage::Usage(format!("{}: {}", what.display(), e.message().trim())).into())
+        text.parse::<toml::Table>()
+            .map_err(|e| crate::usage::Usage(format!("{}: {}", what.display(), e.message().trim())).into())
     };
     let diff = config_diff(&parse(pinned, state_dir)?, &parse(&now, &cfg)?);
     if diff.is_empty() {
@@ -314,7 +316,8 @@ pub fn save(run_dir: &Path, state: &TrainState, header: &Header) -> Result<PathB
         files.push(FileSum { name: file.to_string(), bytes, hash: format!("{h:016x}") })
     };
     // The config the run was started with, pinned: `--resume` refuses a config.toml edited since.
-    let pinned = std::fs::read(run_dir.join(CONFIG)).with_context(|| format!("{}: read", run_dir.join(CONFIG).display()))?;
+    let pinned =
+        std::fs::read(run_dir.join(CONFIG)).with_context(|| format!("{}: read", run_dir.join(CONFIG).display()))?;
     let p = tmp.join(CONFIG);
     write_synced(&p, &pinned)?;
     sum_of(CONFIG, hash_file(&p)?);

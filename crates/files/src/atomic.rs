@@ -99,7 +99,6 @@ mod tests {
     use super::*;
     use crate::testdir::{names, scratch};
 
-
     #[test]
     fn a_file_is_replaced_only_on_commit() {
         let d = scratch("atomic-commit");

@@ -81,10 +81,10 @@ impl TempPath {
 
     /// A new empty temp file beside `target`.
     pub fn file_beside(target: &Path) -> Result<(TempPath, File)> {
-        let name = target.file_name().and_then(|n| n.to_str()).ok_or_else(|| Error::Refused {
-            path: target.to_path_buf(),
-            reason: "not a file name".into(),
-        })?;
+        let name = target
+            .file_name()
+            .and_then(|n| n.to_str())
+            .ok_or_else(|| Error::Refused { path: target.to_path_buf(), reason: "not a file name".into() })?;
         Self::file_in(parent_of(target), name)
     }
 
@@ -128,7 +128,6 @@ impl Drop for TempPath {
 mod tests {
     use super::*;
     use crate::testdir::{names, scratch};
-
 
     #[test]
     fn a_dropped_temp_is_removed_and_a_persisted_one_is_moved() {

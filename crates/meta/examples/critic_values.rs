@@ -39,7 +39,8 @@ fn main() {
     let task = Task::from_index(n, t).unwrap_or_else(|e| fail(2, &format!("TASK {t}: {e}")));
     let mut env = ec.init(task).unwrap_or_else(|e| fail(2, &format!("BETA {}: {e}", a[3])));
     let d = env.obs_dim();
-    let m = Maddpg::load(&MaddpgConfig::default(), &a[1], n, d).unwrap_or_else(|e| fail(1, &format!("CKPT {}: {e}", a[1])));
+    let m =
+        Maddpg::load(&MaddpgConfig::default(), &a[1], n, d).unwrap_or_else(|e| fail(1, &format!("CKPT {}: {e}", a[1])));
     let mut pol = m.actor_snapshot();
     let cfg = EvalConfig::default();
     let mut ro = Rollout::new(&env);
