@@ -107,9 +107,24 @@ CONF
         || { echo "the node did not come up: $(sinfo -h -o '%T %E' 2>&1) (logs: $CLUSTER_DIR/log)" >&2; return 1; }
 }
 
+cluster_steps() {
+    # PIDs of the slurmstepd processes of this cluster (they outlive slurmd when a job's
+    # completion is still being reported): those whose environment names this slurm.conf.
+    local p
+    for p in $(pgrep -x slurmstepd); do
+        if tr '\0' '\n' <"/proc/$p/environ" 2>/dev/null | grep -qx "SLURM_CONF=$CLUSTER_DIR/slurm.conf"; then
+            echo "$p"
+        fi
+    done
+}
+
 cluster_stop() {
     local pid
-    # Newest first: slurmd, slurmctld, then munged if this started it.
+    # Newest first: job steps still reporting (their jobs are done or cancelled), slurmd,
+    # slurmctld, then munged if this started it.
+    if [ -n "$CLUSTER_DIR" ]; then
+        CLUSTER_PIDS+=($(cluster_steps))
+    fi
     for (( i=${#CLUSTER_PIDS[@]}-1; i>=0; i-- )); do
         pid=${CLUSTER_PIDS[$i]}
         kill "$pid" 2>/dev/null || true

@@ -26,6 +26,8 @@ rm -rf "$W"
 mkdir -p "$W"
 source "$HERE/cluster.sh"
 trap cluster_stop EXIT
+trap 'exit 143' TERM
+trap 'exit 130' INT
 cluster_start "$W/cluster" || skip "the Slurm daemons could not be started (see above)"
 echo "slurm $(sinfo -V) up on $(hostname -s) ($(nproc) CPUs)"
 
