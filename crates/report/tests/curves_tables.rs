@@ -307,3 +307,29 @@ fn a_methods_bootstrap_does_not_depend_on_the_other_rows() {
     let c = compute_table(&alone, &TableSpec { bootstrap_seed: 3, ..spec.clone() }).unwrap();
     assert_ne!(b.rows[0].iqm, c.rows[0].iqm);
 }
+
+/// `tables.md` of a fixed input, byte for byte: three tasks (the paper's two, task 4 with random
+/// and planner references so its cells carry the normalized score, and a one-seed task without a
+/// paper table), so the headings, captions, cells, IQM, Welch, adaptation and reference tables and
+/// the all-task IQM are all pinned. Regenerate after a change meant to alter the document:
+/// `CHRONO_WRITE_GOLDEN=1 cargo test --release -p chrono-report --test curves_tables`.
+#[test]
+fn tables_md_matches_the_golden_file() {
+    let mut tasks = paper_like_tasks();
+    tasks[0].references.push(ReferenceRow { policy: "random".into(), mean: -120.0, ci95: 3.0, std: 9.0, n: 40 });
+    tasks[0].references.push(ReferenceRow { policy: "planner".into(), mean: -20.0, ci95: 2.0, std: 6.0, n: 40 });
+    tasks.push(TaskRuns {
+        task: 9,
+        methods: vec![method("META", -44.0, -37.0, &[0.0]), method("DR", -45.0, -52.0, &[0.0])],
+        references: vec![],
+    });
+    let spec = TableSpec { bootstrap_reps: 2000, bootstrap_seed: 5, ..TableSpec::default() };
+    let md = render_tables(&tasks, &spec).unwrap();
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/tables-golden.md");
+    if std::env::var_os("CHRONO_WRITE_GOLDEN").is_some() {
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, &md).unwrap();
+    }
+    let want = std::fs::read_to_string(&path).expect("tests/data/tables-golden.md (CHRONO_WRITE_GOLDEN=1 writes it)");
+    assert!(md == want, "tables.md differs from {}:\n{md}", path.display());
+}
