@@ -61,7 +61,7 @@ impl BatchEnv {
         if n_envs == 0 {
             return Err(EnvError::range("envs", 0, "must be at least 1"));
         }
-        if cfg.scenario.context != crate::context::OrderContext::None {
+        if cfg.scenario.context != crate::order_context::OrderContext::None {
             return Err(EnvError::range(
                 "context",
                 cfg.scenario.context.name(),
@@ -454,6 +454,42 @@ mod tests {
         }
         b.keep_final_obs(false);
         assert!(b.final_obs().is_none());
+    }
+
+    #[test]
+    fn collisions_equal_the_single_world_test_near_the_boundary() {
+        // Agents 0 and 1 start 0.3 m apart (the collision distance, two radii); world e pushes
+        // agent 1 along x with its own action, so after the step the pairs' gaps spread over
+        // both sides of the boundary. Each world's rewards must be the single-world reward of
+        // its post-step state, bit for bit, which holds only if the collision counts agree.
+        let ne = 201;
+        let sp = ScenarioParams { beta: 0.0, ..Default::default() };
+        let cfg = EnvConfig { scenario: sp, ..Default::default() };
+        let task = Task::from_index(3, 0).unwrap();
+        let mut b = BatchEnv::new(&cfg, task, ne, 1).unwrap();
+        let mut s = WorldState::zeros(3);
+        (s.px[1], s.lx[1], s.px[2], s.py[2]) = (0.3, 0.3, 0.9, 0.9);
+        (s.lx[2], s.ly[2]) = (0.9, 0.9);
+        b.set_all(&s);
+        let mut actions = vec![0f32; ne * 6];
+        for e in 0..ne {
+            actions[2 * ne + e] = (e as f32 / (ne - 1) as f32) * 2.0 - 1.0;
+        }
+        b.step_dynamics(&actions);
+        let (mut hit, mut miss) = (0, 0);
+        for e in 0..ne {
+            let post = b.state_of(e);
+            let mut want = [0.0; 3];
+            scenario::reward(&cfg.world, &post, &task, 0.0, &mut want);
+            let got: Vec<f64> = (0..3).map(|i| b.rewards()[i * ne + e]).collect();
+            assert_eq!(got, want, "world {e}: batched rewards vs the single-world reward of the same state");
+            if scenario::collisions(&cfg.world, &post)[0] > 0 {
+                hit += 1;
+            } else {
+                miss += 1;
+            }
+        }
+        assert!(hit > 0 && miss > 0, "the gaps must straddle the boundary: {hit} colliding, {miss} not");
     }
 
     #[test]

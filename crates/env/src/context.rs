@@ -22,15 +22,10 @@
 //! The inference is computed by the env from its own state (the same numbers the agent could
 //! compute from its observation, in f64), so it is exact up to a tolerance for rounding.
 
-use crate::error::EnvError;
 use crate::params::{WorldParams, MAX_AGENTS};
 use crate::scenario;
 use crate::state::WorldState;
 use crate::task::Task;
-
-/// Extra observation floats per agent when a context is on: the wait distance `h_i` (m) and
-/// 1.0 when the precedent is known (one candidate left), else 0.0.
-pub const CONTEXT_FEATURES: usize = 2;
 
 /// Absolute tolerance when matching a predicted order penalty to the observed one. The env
 /// computes both from the same f64 distances; their difference is rounding (~1e-15 here).
@@ -38,50 +33,6 @@ pub const PENALTY_TOLERANCE: f64 = 1e-9;
 
 /// Bit of "no precedent: this agent is first" in a candidate set (bits 0..MAX_AGENTS are agents).
 const FIRST: u16 = 1 << MAX_AGENTS;
-
-/// What the agents' observations say about the order.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum OrderContext {
-    /// Nothing: the paper's observation (5n + 2 floats).
-    #[default]
-    None,
-    /// The precedent inferred from the episode's rewards so far ([`OrderBelief`]).
-    Inferred,
-    /// The true precedent (an upper bound for inference, not a fair comparison).
-    Oracle,
-}
-
-impl OrderContext {
-    /// Every accepted name, as in configs.
-    pub const NAMES: [&'static str; 3] = ["none", "inferred", "oracle"];
-
-    /// The config name.
-    pub fn name(self) -> &'static str {
-        match self {
-            OrderContext::None => "none",
-            OrderContext::Inferred => "inferred",
-            OrderContext::Oracle => "oracle",
-        }
-    }
-
-    /// Parse a config name; the error names `env.context`.
-    pub fn parse(s: &str) -> Result<Self, EnvError> {
-        match s {
-            "none" => Ok(OrderContext::None),
-            "inferred" => Ok(OrderContext::Inferred),
-            "oracle" => Ok(OrderContext::Oracle),
-            _ => Err(EnvError::range("context", format!("{s:?}"), "must be one of none, inferred, oracle")),
-        }
-    }
-
-    /// Floats this context adds to each agent's observation.
-    pub const fn features(self) -> usize {
-        match self {
-            OrderContext::None => 0,
-            _ => CONTEXT_FEATURES,
-        }
-    }
-}
 
 /// Each agent's set of candidate precedents, as bits (agent `j` = bit `j`, first = bit 8).
 /// Fixed size, no heap.
@@ -236,7 +187,7 @@ pub fn oracle_features(task: &Task, i: usize, d: &[f64; MAX_AGENTS], out: &mut [
 mod tests {
     use super::*;
     use crate::scenario::{obs_dim, ScenarioParams};
-    use crate::{EnvConfig, Policy, RandomPolicy, ScriptedPolicy};
+    use crate::{EnvConfig, OrderContext, Policy, RandomPolicy, ScriptedPolicy, CONTEXT_FEATURES};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 

@@ -2,7 +2,8 @@
 
 use rand::RngCore;
 
-use crate::context::{oracle_features, OrderBelief, OrderContext};
+use crate::context::{oracle_features, OrderBelief};
+use crate::order_context::OrderContext;
 use crate::error::EnvError;
 use crate::params::{WorldParams, MAX_AGENTS};
 use crate::physics;

@@ -23,7 +23,7 @@ use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::batch::BatchEnv;
-use crate::context::OrderContext;
+use crate::order_context::OrderContext;
 use crate::env::{Env, EnvConfig};
 use crate::error::EnvError;
 use crate::policy::Policy;

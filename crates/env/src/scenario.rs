@@ -2,7 +2,7 @@
 
 use rand::RngCore;
 
-use crate::context::OrderContext;
+use crate::order_context::OrderContext;
 use crate::error::EnvError;
 use crate::params::{sqrt_lt_threshold, WorldParams, MAX_AGENTS};
 use crate::state::WorldState;
@@ -246,9 +246,17 @@ pub fn distances(s: &WorldState) -> [f64; MAX_AGENTS] {
 /// the sum of radii), the `c_i` of [`reward`].
 #[inline]
 pub fn collisions(p: &WorldParams, s: &WorldState) -> [u32; MAX_AGENTS] {
+    collisions_at_radius(p.agent_radius, s)
+}
+
+/// [`collisions`] for agents of radius `agent_radius` (m): the one collision test, which the
+/// renderer's marks use too. The batched world keeps its own struct-of-arrays form of it, tested
+/// equal to this one (`batch::tests::collisions_equal_the_single_world_test_near_the_boundary`).
+#[inline]
+pub fn collisions_at_radius(agent_radius: f64, s: &WorldState) -> [u32; MAX_AGENTS] {
     let n = s.n;
     let mut collisions = [0u32; MAX_AGENTS];
-    let touch2 = sqrt_lt_threshold(p.agent_radius + p.agent_radius);
+    let touch2 = sqrt_lt_threshold(agent_radius + agent_radius);
     for a in 0..n {
         for b in (a + 1)..n {
             let dx = s.px[a] - s.px[b];

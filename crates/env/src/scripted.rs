@@ -8,7 +8,7 @@
 use nalgebra::Vector2;
 use rand_chacha::ChaCha8Rng;
 
-use crate::context::OrderContext;
+use crate::order_context::OrderContext;
 use crate::error::EnvError;
 use crate::policy::Policy;
 use crate::scenario::{obs_dim, own_landmark_obs, ScenarioParams, VELOCITY_OBS};

@@ -1,6 +1,6 @@
 //! An episode as a list of frames, recorded by an [`Observer`] of the one rollout loop.
-use chrono_env::params::{sqrt_lt_threshold, AGENT_RADIUS, MAX_AGENTS};
-use chrono_env::{Env, Flow, Observer, Policy, Rollout, Task, Transition, WorldState};
+use chrono_env::params::{AGENT_RADIUS, MAX_AGENTS};
+use chrono_env::{scenario, Env, Flow, Observer, Policy, Rollout, Task, Transition, WorldState};
 use rand_chacha::ChaCha8Rng;
 
 use crate::error::RenderError;
@@ -27,19 +27,7 @@ impl Frame {
     /// Which agents overlap another agent (centre distance strictly below two radii, the test of
     /// the collision term of the reward, `scenario::reward`).
     pub fn colliding(&self, agent_radius: f64) -> [bool; MAX_AGENTS] {
-        let s = &self.state;
-        let touch2 = sqrt_lt_threshold(agent_radius + agent_radius);
-        let mut hit = [false; MAX_AGENTS];
-        for a in 0..s.n {
-            for b in (a + 1)..s.n {
-                let (dx, dy) = (s.px[a] - s.px[b], s.py[a] - s.py[b]);
-                if dx * dx + dy * dy < touch2 {
-                    hit[a] = true;
-                    hit[b] = true;
-                }
-            }
-        }
-        hit
+        scenario::collisions_at_radius(agent_radius, &self.state).map(|c| c > 0)
     }
 
     /// Which agents are closer to their landmark than their precedent in `task` is to its own:
