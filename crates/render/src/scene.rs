@@ -211,16 +211,18 @@ pub(crate) fn build(ep: &Episode, style: &Style) -> Scene {
     }
     let r_land = (LANDMARK_RADIUS * view.scale).max(MIN_LANDMARK_PX * u);
     let legend_y = HEADER * u + size + FOOTER * u / 2.0;
-    statics.push(Shape::Text {
-        x: MARGIN * u,
+    // A word of the legend line, vertically centred on it.
+    let legend_label = |x: f64, t: &str| Shape::Text {
+        x,
         y: legend_y,
-        text: "order".into(),
+        text: t.into(),
         size: 12.0 * u,
         color: MUTED,
         anchor: Anchor::Start,
         bold: false,
         centred: true,
-    });
+    };
+    statics.push(legend_label(MARGIN * u, "order"));
     let order = ep.task.order();
     let r_key = 8.0 * u;
     for (k, &agent) in order.iter().enumerate() {
@@ -236,29 +238,11 @@ pub(crate) fn build(ep: &Episode, style: &Style) -> Scene {
         fill: Some((Rgb(0xbb, 0xbb, 0xbb), 0.45)),
         stroke: Some(solid(COLLISION, 2.5)),
     });
-    statics.push(Shape::Text {
-        x: cx + 12.0 * u,
-        y: legend_y,
-        text: "collision".into(),
-        size: 12.0 * u,
-        color: MUTED,
-        anchor: Anchor::Start,
-        bold: false,
-        centred: true,
-    });
+    statics.push(legend_label(cx + 12.0 * u, "collision"));
     let cx = width - 104.0 * u;
     statics.push(Shape::Circle { cx, cy: legend_y, r: key_r, fill: Some((Rgb(0xbb, 0xbb, 0xbb), 0.45)), stroke: None });
     statics.push(Shape::Circle { cx, cy: legend_y, r: key_r + 3.0 * u, fill: None, stroke: Some(dashed(u)) });
-    statics.push(Shape::Text {
-        x: cx + 14.0 * u,
-        y: legend_y,
-        text: "out of order".into(),
-        size: 12.0 * u,
-        color: MUTED,
-        anchor: Anchor::Start,
-        bold: false,
-        centred: true,
-    });
+    statics.push(legend_label(cx + 14.0 * u, "out of order"));
 
     // Trails: a small ring where each agent started, then the segment from frame k-1 to
     // frame k appears at frame k.
