@@ -27,6 +27,9 @@ pub enum Error {
         /// Where: episode / epoch, env step.
         place: String,
     },
+    /// A summary of evaluation returns that cannot be taken (no episodes, a non-finite return).
+    #[error("evaluation: {0}")]
+    Stats(#[from] chrono_stats::Error),
     /// The reporter (CSV writer, progress, stop flag) failed.
     #[error("{0}")]
     Report(String),

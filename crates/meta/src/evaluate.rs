@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{check, Result};
-use crate::stats::{summarize, Summary};
+use crate::stats::{try_summarize, Summary};
 
 /// How a policy is evaluated. A TOML `[eval]` table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -44,7 +44,7 @@ impl EvalConfig {
 /// Play `cfg.episodes` fixed episodes of each of `tasks` with `policy` and summarize the team
 /// returns (one sample per episode, all tasks pooled). The env's task is restored afterwards.
 pub fn evaluate<P: Policy>(env: &mut Env, tasks: &[Task], policy: &mut P, cfg: &EvalConfig) -> Result<Summary> {
-    Ok(summarize(&evaluate_returns(env, tasks, policy, cfg)?))
+    try_summarize(&evaluate_returns(env, tasks, policy, cfg)?)
 }
 
 /// The team return of every episode [`evaluate`] plays, task by task, episode by episode: for

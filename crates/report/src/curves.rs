@@ -251,10 +251,10 @@ pub fn aggregate(curves: &[Curve]) -> Result<Band> {
     for i in 0..k {
         at.clear();
         at.extend(curves.iter().map(|c| c.rows[i].mean_return));
-        let s = stats::summarize(&at)?;
+        let s = stats::summarize(&at, stats::Quantile::Exact)?;
         band.mean.push(s.mean);
         band.std.push(s.std);
-        if let (Some(v), Some(h)) = (band.ci95.as_mut(), s.ci95) {
+        if let (Some(v), Some(h)) = (band.ci95.as_mut(), s.interval()) {
             v.push(h);
         }
     }

@@ -67,7 +67,11 @@ pub enum Error {
         /// Where they differ.
         detail: String,
     },
-    /// A statistic was asked of too few values (e.g. a standard deviation of one value).
+    /// A statistic that cannot be computed for the sample given (too few values, a value outside
+    /// its domain, a constant sample where a variance must be positive).
+    #[error(transparent)]
+    Stats(#[from] chrono_stats::Error),
+    /// Too few values to aggregate (e.g. no seeds for a band).
     #[error("{what} needs at least {needed} values, got {got}")]
     TooFew {
         /// The statistic.
@@ -77,7 +81,7 @@ pub enum Error {
         /// Count given.
         got: usize,
     },
-    /// A value outside its domain (a probability outside (0, 1), df <= 0, NaN in a sample, ...).
+    /// A value outside its domain (e.g. a table with no steps).
     #[error("{what} = {value}: {expected}")]
     Domain {
         /// The argument.
@@ -87,9 +91,6 @@ pub enum Error {
         /// What is allowed.
         expected: String,
     },
-    /// A statistic that is undefined for this sample (e.g. Welch's t when both samples are constant).
-    #[error("{0}")]
-    Undefined(String),
     /// A table asked for a fine-tuning step that a method's curves do not contain.
     #[error("method {method}: no evaluation at {step} env steps (grid: {grid})")]
     MissingStep {

@@ -10,9 +10,17 @@
 //! to the CLI; randomness (the bootstrap) comes from a seed the caller passes, so a report is
 //! reproducible bit for bit.
 //!
-//! - [`stats`]: mean, std, t interval, IQM, stratified bootstrap, Welch's t-test, Student t.
+//! - [`stats`]: chrono-stats, re-exported: mean, std, t interval, IQM, stratified bootstrap,
+//!   Welch's t-test, Student t. The report's intervals are over seeds with the exact t quantile.
 //! - [`curves`]: read and validate run CSVs, average seeds into a [`Band`].
-//! - [`tables`]: `tables.md` (Tables 1-2) and the reference policies' rows.
+//! - [`runs`]: a table's input: each method's seeds on a task, and the task's references.
+//! - [`tables`]: the numbers of one table (cells over seeds, IQM, Welch's test) per task.
+//! - [`document`]: `tables.md`, the Markdown document of those tables.
+//! - [`paper`]: the paper's Tables 1-2 as published.
+//! - [`adaptation`]: each method's start, dip, end and gain under fine-tuning.
+//! - [`normalized`]: the normalized score between random actions and the planner.
+//! - [`references`]: a run's `references.csv` and its small table.
+//! - [`markdown`]: how numbers are written in the tables.
 //! - [`plot`]: SVG / PNG figures with an embedded font (no system fontconfig needed).
 //!
 //! ```no_run
@@ -43,17 +51,27 @@
 //! # }
 //! ```
 
+pub mod adaptation;
 pub mod curves;
+pub mod document;
 pub mod error;
+pub mod markdown;
+pub mod normalized;
+pub mod paper;
 pub mod plot;
-pub mod stats;
+pub mod references;
+pub mod runs;
 pub mod tables;
 
+pub use adaptation::{adaptation, render_adaptation, Adaptation};
+pub use chrono_stats as stats;
+pub use chrono_stats::{BootstrapCi, Summary, Welch};
 pub use curves::{aggregate, read_curves, Band, Curve, Row, XAxis};
+pub use document::{render_table, render_tables};
 pub use error::{Error, Result};
+pub use normalized::{normalized_score, score_ends};
+pub use paper::{paper_cell, paper_table, PaperTable, PAPER_STEPS, PAPER_TABLES};
 pub use plot::{plot_curves, plot_panels, LegendPosition, Panel, PlotSpec, Series};
-pub use stats::{BootstrapCi, Summary, Welch};
-pub use tables::{
-    compute_table, normalized_score, paper_cell, read_references, render_reference_rows, render_table, render_tables,
-    score_ends, values_at, MethodRuns, ReferenceRow, TableSpec, TaskRuns, TaskTable, PAPER_STEPS,
-};
+pub use references::{parse_references, read_references, render_reference_rows, ReferenceRow, REFERENCES_HEADER};
+pub use runs::{values_at, MethodRuns, TaskRuns};
+pub use tables::{compute_table, Cell, Comparison, MethodRow, TableSpec, TaskTable, RLIABLE_REPS};

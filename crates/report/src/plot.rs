@@ -308,7 +308,7 @@ fn draw_chart<DB: DrawingBackend>(
 /// Axis tick text: whole numbers with thousands separators (`10,000`), one decimal otherwise.
 fn tick(v: f64) -> String {
     if v.fract().abs() < 1e-9 && v.abs() < 1e15 {
-        let s = crate::tables::thousands(v.abs().round() as u64);
+        let s = crate::markdown::thousands(v.abs().round() as u64);
         if v < 0.0 {
             format!("-{s}")
         } else {

@@ -2,8 +2,7 @@
 
 use chrono_report::curves::{aggregate, read_curves, Curve, HEADER};
 use chrono_report::stats;
-use chrono_report::tables::*;
-use chrono_report::Error;
+use chrono_report::*;
 use std::path::{Path, PathBuf};
 
 /// A fine-tuning CSV like the runs write: episodes 0, 5, ..., `last`, 25 env steps per episode.
@@ -165,7 +164,7 @@ fn table_numbers_are_the_seed_statistics() {
     let at: Vec<f64> = [-2.0, -1.0, 0.0, 1.0, 2.5].iter().map(|o| -37.0 + o).collect();
     let last = meta.cells[4].summary;
     assert!((last.mean - stats::mean(&at).unwrap()).abs() < 1e-9);
-    assert!((last.ci95.unwrap() - stats::t_ci95(&at).unwrap()).abs() < 1e-9);
+    assert!((last.ci95 - stats::t_ci95(&at).unwrap()).abs() < 1e-9);
     assert_eq!(meta.cells[4].paper, Some((-37.32, 1.85)));
     assert_eq!(meta.iqm.point, stats::iqm(&at).unwrap());
     let w = t.comparison.as_ref().unwrap().result.as_ref().unwrap();
