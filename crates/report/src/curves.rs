@@ -234,7 +234,7 @@ pub fn check_same_grid(curves: &[Curve]) -> Result<()> {
 /// 95% half-width over seeds.
 pub fn aggregate(curves: &[Curve]) -> Result<Band> {
     let Some(first) = curves.first() else {
-        return Err(Error::TooFew { what: "curve aggregation (seeds)", needed: 1, got: 0 });
+        return Err(Error::NoCurves);
     };
     check_same_grid(curves)?;
     let k = first.rows.len();
@@ -279,6 +279,11 @@ mod tests {
         assert_eq!(c.rows.len(), 2);
         assert_eq!(c.rows[1].env_steps, 125);
         assert_eq!(c.returns(), vec![-100.0, -90.0]);
+    }
+
+    #[test]
+    fn no_seeds_is_an_error_not_an_empty_band() {
+        assert!(matches!(aggregate(&[]), Err(Error::NoCurves)));
     }
 
     #[test]

@@ -71,26 +71,12 @@ pub enum Error {
     /// its domain, a constant sample where a variance must be positive).
     #[error(transparent)]
     Stats(#[from] chrono_stats::Error),
-    /// Too few values to aggregate (e.g. no seeds for a band).
-    #[error("{what} needs at least {needed} values, got {got}")]
-    TooFew {
-        /// The statistic.
-        what: &'static str,
-        /// Minimum count.
-        needed: usize,
-        /// Count given.
-        got: usize,
-    },
-    /// A value outside its domain (e.g. a table with no steps).
-    #[error("{what} = {value}: {expected}")]
-    Domain {
-        /// The argument.
-        what: &'static str,
-        /// The value given.
-        value: String,
-        /// What is allowed.
-        expected: String,
-    },
+    /// Seeds to average into a band, and none given.
+    #[error("curve aggregation needs at least one seed's curve, got none")]
+    NoCurves,
+    /// A table spec with no fine-tuning steps to tabulate.
+    #[error("table steps = []: at least one step")]
+    NoSteps,
     /// A table asked for a fine-tuning step that a method's curves do not contain.
     #[error("method {method}: no evaluation at {step} env steps (grid: {grid})")]
     MissingStep {
@@ -116,10 +102,6 @@ pub enum Error {
 
 /// Result alias.
 pub type Result<T> = std::result::Result<T, Error>;
-
-pub(crate) fn domain(what: &'static str, value: impl ToString, expected: impl Into<String>) -> Error {
-    Error::Domain { what, value: value.to_string(), expected: expected.into() }
-}
 
 impl From<chrono_files::Error> for Error {
     fn from(e: chrono_files::Error) -> Self {

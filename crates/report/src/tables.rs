@@ -15,7 +15,7 @@
 //! [`crate::document::render_tables`] writes the document.
 
 use crate::adaptation::{adaptation, Adaptation};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::normalized::{normalized_score, score_ends};
 use crate::paper::{paper_cell, PAPER_STEPS};
 use crate::references::ReferenceRow;
@@ -124,7 +124,7 @@ pub(crate) fn bootstrap_rng(seed: u64, name: &str) -> ChaCha8Rng {
 }
 
 pub(crate) fn last_step(spec: &TableSpec) -> Result<u64> {
-    spec.steps.last().copied().ok_or_else(|| crate::error::domain("table steps", "[]", "at least one step"))
+    spec.steps.last().copied().ok_or(Error::NoSteps)
 }
 
 /// Compute one table's numbers.
