@@ -3,8 +3,8 @@
 use rand::RngCore;
 
 use crate::context::{oracle_features, OrderBelief};
-use crate::order_context::OrderContext;
 use crate::error::EnvError;
+use crate::order_context::OrderContext;
 use crate::params::{WorldParams, MAX_AGENTS};
 use crate::physics;
 use crate::scenario::{self, obs_dim, ScenarioParams, GOAL_DIRECTION_SCALE};

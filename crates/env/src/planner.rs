@@ -23,9 +23,9 @@ use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::batch::BatchEnv;
-use crate::order_context::OrderContext;
 use crate::env::{Env, EnvConfig};
 use crate::error::EnvError;
+use crate::order_context::OrderContext;
 use crate::policy::Policy;
 use crate::scenario::{obs_dim, own_landmark_obs, VELOCITY_OBS};
 use crate::scripted::ScriptedPolicy;

@@ -2,8 +2,8 @@
 
 use rand::RngCore;
 
-use crate::order_context::OrderContext;
 use crate::error::EnvError;
+use crate::order_context::OrderContext;
 use crate::params::{sqrt_lt_threshold, WorldParams, MAX_AGENTS};
 use crate::state::WorldState;
 use crate::task::{check_agents, Task};

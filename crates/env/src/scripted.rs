@@ -8,8 +8,8 @@
 use nalgebra::Vector2;
 use rand_chacha::ChaCha8Rng;
 
-use crate::order_context::OrderContext;
 use crate::error::EnvError;
+use crate::order_context::OrderContext;
 use crate::policy::Policy;
 use crate::scenario::{obs_dim, own_landmark_obs, ScenarioParams, VELOCITY_OBS};
 use crate::task::Task;
