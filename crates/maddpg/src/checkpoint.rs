@@ -21,7 +21,7 @@ use safetensors::tensor::{Dtype, SafeTensorError, SafeTensors, TensorView};
 use crate::adam::AdamState;
 use crate::config::MaddpgConfig;
 use crate::error::{Error, Result};
-use crate::learner::Maddpg;
+use crate::maddpg::Maddpg;
 use crate::params::ParamLayout;
 use crate::prior::ActorPrior;
 use crate::snapshot::ActorSnapshot;
@@ -175,8 +175,20 @@ impl Checkpoint {
         critics_per_agent: usize,
     ) -> Result<Self> {
         let path = path.as_ref();
-        let bytes = read_file(path)?;
-        let r = Reader::new(path, &bytes)?;
+        Self::parse(path, &read_file(path)?, n_agents, obs_dim, hidden, critics_per_agent)
+    }
+
+    /// [`Checkpoint::load_with_critics`] of the bytes of a file; errors name it `origin`.
+    fn parse(
+        origin: &Path,
+        bytes: &[u8],
+        n_agents: usize,
+        obs_dim: usize,
+        hidden: usize,
+        critics_per_agent: usize,
+    ) -> Result<Self> {
+        let path = origin;
+        let r = Reader::new(path, bytes)?;
         let found = r.critics_per_agent();
         if found != critics_per_agent {
             return Err(Error::CheckpointCritics { path: path.to_path_buf(), found, wanted: critics_per_agent });
@@ -220,7 +232,20 @@ impl Checkpoint {
     }
 }
 
+/// Write the bytes of [`serialize`] atomically to `path`.
 fn save_parts(path: &Path, layout: &ParamLayout, flats: [&[f32]; 4], adam_step: u64, updates: u64) -> Result<()> {
+    let bytes = serialize(layout, flats, adam_step, updates)
+        .map_err(|e| Error::CheckpointFormat { path: path.to_path_buf(), reason: e.to_string() })?;
+    chrono_files::write(path, &bytes).map_err(Error::CheckpointWrite)
+}
+
+/// The safetensors bytes of a checkpoint (the tensors of the module docs, one metadata key).
+fn serialize(
+    layout: &ParamLayout,
+    flats: [&[f32]; 4],
+    adam_step: u64,
+    updates: u64,
+) -> std::result::Result<Vec<u8>, SafeTensorError> {
     let mut owned: Vec<(String, Dtype, Vec<usize>, Vec<u8>)> = Vec::new();
     for (prefix, flat) in PREFIXES.iter().zip(flats) {
         for s in &layout.specs {
@@ -236,10 +261,9 @@ fn save_parts(path: &Path, layout: &ParamLayout, flats: [&[f32]; 4], adam_step: 
         let v = i64::try_from(v).unwrap_or(i64::MAX);
         owned.push((name.into(), Dtype::I64, vec![1], v.to_le_bytes().to_vec()));
     }
-    let fmt_err = |e: SafeTensorError| Error::CheckpointFormat { path: path.to_path_buf(), reason: e.to_string() };
     let mut views = Vec::with_capacity(owned.len());
     for (name, dtype, shape, data) in &owned {
-        views.push((name.as_str(), TensorView::new(*dtype, shape.clone(), data).map_err(fmt_err)?));
+        views.push((name.as_str(), TensorView::new(*dtype, shape.clone(), data)?));
     }
     // One metadata entry: safetensors serializes the map in HashMap order, so several keys would
     // make two saves of the same weights differ in their header bytes.
@@ -252,20 +276,36 @@ fn save_parts(path: &Path, layout: &ParamLayout, flats: [&[f32]; 4], adam_step: 
         format.push_str(&format!(" prior={}", layout.actor_prior.name()));
     }
     let meta: HashMap<String, String> = HashMap::from([("format".to_string(), format)]);
-    let bytes = safetensors::tensor::serialize(views, Some(meta)).map_err(fmt_err)?;
-    chrono_files::write(path, &bytes).map_err(Error::CheckpointWrite)
+    safetensors::tensor::serialize(views, Some(meta))
 }
 
+/// What errors call checkpoint bytes that came from no file ([`Maddpg::from_bytes`]).
+const IN_MEMORY: &str = "bytes";
+
 impl Maddpg {
-    /// Save every agent's actor and critic, targets and Adam state (see [`Checkpoint`]).
+    fn flats(&self) -> [&[f32]; 4] {
+        [self.params(), self.target_params(), &self.adam().m, &self.adam().v]
+    }
+
+    /// Save every agent's actor and critic, targets and Adam state (see [`Checkpoint`]):
+    /// the bytes of [`Maddpg::to_bytes`], written atomically.
     pub fn save(&self, path: impl AsRef<Path>) -> Result<()> {
-        save_parts(
-            path.as_ref(),
-            self.layout(),
-            [self.params(), self.target_params(), &self.adam().m, &self.adam().v],
-            self.adam().step,
-            self.updates(),
-        )
+        save_parts(path.as_ref(), self.layout(), self.flats(), self.adam().step, self.updates())
+    }
+
+    /// The bytes [`Maddpg::save`] writes (a safetensors file, see [`Checkpoint`]), for a caller
+    /// that stores them itself (a training state's part).
+    pub fn to_bytes(&self) -> Result<Vec<u8>> {
+        serialize(self.layout(), self.flats(), self.adam().step, self.updates())
+            .map_err(|e| Error::CheckpointFormat { path: IN_MEMORY.into(), reason: e.to_string() })
+    }
+
+    /// [`Maddpg::load`] of the bytes of a checkpoint ([`Maddpg::to_bytes`], or a file's
+    /// contents), checked the same way; errors call them `bytes`.
+    pub fn from_bytes(cfg: &MaddpgConfig, bytes: &[u8], n_agents: usize, obs_dim: usize) -> Result<Self> {
+        let ckpt =
+            Checkpoint::parse(Path::new(IN_MEMORY), bytes, n_agents, obs_dim, cfg.hidden, cfg.critics_per_agent())?;
+        Self::from_checkpoint(cfg, ckpt)
     }
 
     /// Everything needed to resume, as a [`Checkpoint`] value.
@@ -373,6 +413,29 @@ mod tests {
         let snap = Checkpoint::load_actors(&path, 3, 5, 8).unwrap();
         let fresh = Maddpg::load(&cfg, &path, 3, 5).unwrap().actor_snapshot();
         assert_eq!(snap, fresh);
+    }
+
+    #[test]
+    fn bytes_are_the_file_and_round_trip_exactly() {
+        let (cfg, mut m, b) = trained(3, 5);
+        let path = tmpdir("bytes").join("b.safetensors");
+        m.save(&path).unwrap();
+        let bytes = m.to_bytes().unwrap();
+        assert_eq!(bytes, std::fs::read(&path).unwrap(), "to_bytes is what save writes");
+        let mut back = Maddpg::from_bytes(&cfg, &bytes, 3, 5).unwrap();
+        assert_eq!(back.to_checkpoint(), m.to_checkpoint());
+        assert_eq!(back.to_bytes().unwrap(), bytes);
+        let (s1, s2) = (
+            m.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap(),
+            back.update(&b, &mut ChaCha8Rng::seed_from_u64(0)).unwrap(),
+        );
+        assert_eq!(s1, s2);
+        // Checked like a file: truncated bytes, or another shape, are typed errors.
+        let err = Maddpg::from_bytes(&cfg, &bytes[..bytes.len() / 2], 3, 5).unwrap_err();
+        assert!(matches!(err, Error::CheckpointFormat { .. }), "{err:?}");
+        assert!(err.to_string().starts_with("checkpoint bytes: "), "{err}");
+        let err = Maddpg::from_bytes(&cfg, &bytes, 2, 5).unwrap_err();
+        assert!(matches!(err, Error::CheckpointTensor { .. }), "{err:?}");
     }
 
     #[test]

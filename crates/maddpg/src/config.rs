@@ -1,12 +1,11 @@
-//! `MaddpgConfig`: the learner's hyper-parameters as data. `init` builds the learner.
+//! `MaddpgConfig`: the learner's hyper-parameters as data. `init` (beside the learner, in
+//! `maddpg.rs`) builds the learner.
 //!
 //! Defaults follow openai/maddpg (`experiments/train.py`, `maddpg/trainer/maddpg.py`) unless noted.
 
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::error::{Error, Result};
-use crate::learner::Maddpg;
+use crate::error::{check, Result};
 use crate::noise::NoiseConfig;
 use crate::prior::ActorPrior;
 
@@ -119,18 +118,6 @@ impl Default for MaddpgConfig {
     }
 }
 
-pub(crate) fn invalid(field: &'static str, value: impl ToString, expected: &'static str) -> Error {
-    Error::InvalidConfig { field, value: value.to_string(), expected }
-}
-
-pub(crate) fn check(ok: bool, field: &'static str, value: impl ToString, expected: &'static str) -> Result<()> {
-    if ok {
-        Ok(())
-    } else {
-        Err(invalid(field, value, expected))
-    }
-}
-
 impl MaddpgConfig {
     /// Reject impossible values with an error naming the field, the value and the allowed range.
     pub fn validate(&self) -> Result<()> {
@@ -180,13 +167,6 @@ impl MaddpgConfig {
         } else {
             1
         }
-    }
-
-    /// Validate, then build a learner for `n_agents` agents with `obs_dim` floats of observation
-    /// each, drawing every initial weight from `rng` (sorted parameter-name order).
-    pub fn init(&self, n_agents: usize, obs_dim: usize, rng: &mut ChaCha8Rng) -> Result<Maddpg> {
-        self.validate()?;
-        Maddpg::new(self.clone(), n_agents, obs_dim, rng)
     }
 }
 
@@ -242,12 +222,5 @@ mod tests {
         assert_eq!((old.batch_size, old.noise.std_start), (64, 0.2));
         let err = toml::from_str::<MaddpgConfig>("gama = 0.9\n").unwrap_err();
         assert!(err.to_string().contains("gama"), "{err}");
-    }
-
-    #[test]
-    fn init_validates() {
-        let mut rng = rand::SeedableRng::seed_from_u64(0);
-        let cfg = MaddpgConfig { gamma: 1.0, ..Default::default() };
-        assert!(matches!(cfg.init(3, 17, &mut rng), Err(Error::InvalidConfig { field: "maddpg.gamma", .. })));
     }
 }

@@ -38,6 +38,14 @@ pub enum Error {
         got: String,
     },
 
+    /// Bytes handed to `ReplayBuffer::from_bytes` that are not a replay buffer (another magic,
+    /// truncated, lengths that disagree with the header).
+    #[error("replay buffer: {reason}")]
+    ReplayFormat {
+        /// What is wrong, with the numbers.
+        reason: String,
+    },
+
     /// Sampling from a replay buffer that holds no transition yet.
     #[error("replay buffer is empty: push at least one transition before sampling")]
     EmptyReplay,
@@ -139,3 +147,17 @@ pub enum Error {
 
 /// `Result` with this crate's [`Error`].
 pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// The error of a configuration value outside its range: `field = value: expected`.
+pub(crate) fn invalid(field: &'static str, value: impl ToString, expected: &'static str) -> Error {
+    Error::InvalidConfig { field, value: value.to_string(), expected }
+}
+
+/// `Ok` if `ok`, else [`invalid`]: one line per checked field in a `validate`.
+pub(crate) fn check(ok: bool, field: &'static str, value: impl ToString, expected: &'static str) -> Result<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(invalid(field, value, expected))
+    }
+}

@@ -6,26 +6,34 @@
 //! seed, config and sequence of calls give bit-identical weights, updates and actions on the
 //! same machine. All randomness comes from `ChaCha8Rng` arguments; candle's RNG is never used.
 
+mod actor_grad;
 pub mod adam;
 pub mod checkpoint;
 pub mod config;
+mod critic_grad;
 pub mod error;
 mod kernels;
-pub mod learner;
+pub mod maddpg;
 mod mlp;
+#[cfg(test)]
+mod naive_reference;
 pub mod noise;
 pub mod params;
 pub mod prior;
 pub mod replay;
 pub mod snapshot;
+pub mod targets;
+pub mod update;
 
 pub use adam::AdamState;
 pub use checkpoint::{read_dims, Checkpoint};
 pub use config::{ActorOutputInit, MaddpgConfig};
 pub use error::{Error, Result};
-pub use learner::{soft_update, Maddpg, UpdateStats};
+pub use maddpg::Maddpg;
 pub use noise::{add_gaussian_noise, NoiseConfig};
 pub use params::{ParamLayout, ParamSpec};
 pub use prior::ActorPrior;
-pub use replay::{Batch, ReplayBuffer, ACT_DIM};
+pub use replay::{Batch, ReplayBuffer, ACT_DIM, REPLAY_MAGIC};
 pub use snapshot::ActorSnapshot;
+pub use targets::soft_update;
+pub use update::UpdateStats;

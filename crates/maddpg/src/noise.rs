@@ -9,8 +9,7 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::config::check;
-use crate::error::Result;
+use crate::error::{check, Result};
 
 /// Schedule of the exploration noise. A TOML `[maddpg.noise]` table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

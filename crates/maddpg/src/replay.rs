@@ -14,6 +14,12 @@ use crate::error::{Error, Result};
 /// Actions per agent: (x, y) force.
 pub const ACT_DIM: usize = 2;
 
+/// The first 8 bytes of a replay buffer's bytes ([`ReplayBuffer::to_bytes`]); the digits are
+/// the format's version.
+pub const REPLAY_MAGIC: &[u8; 8] = b"CHRRPL01";
+/// The magic and five u64 words.
+const REPLAY_HEADER_BYTES: usize = 8 + 5 * 8;
+
 fn check_len(what: &'static str, s: &[f32], expected: usize) -> Result<()> {
     if s.len() == expected {
         Ok(())
@@ -269,66 +275,73 @@ impl ReplayBuffer {
     pub fn obs_dim(&self) -> usize {
         self.obs_dim
     }
-    /// Ring slot the next push writes (`len` until the buffer is full, then the oldest slot).
-    pub fn next_slot(&self) -> usize {
-        self.next
-    }
-    /// Stored observations, slot-major `[len, N*D]` (for saving the buffer exactly).
-    pub fn raw_obs(&self) -> &[f32] {
-        &self.obs
-    }
-    /// Stored actions `[len, N*2]`.
-    pub fn raw_actions(&self) -> &[f32] {
-        &self.act
-    }
-    /// Stored rewards `[len, N]`.
-    pub fn raw_rewards(&self) -> &[f32] {
-        &self.rew
-    }
-    /// Stored next observations `[len, N*D]`.
-    pub fn raw_next_obs(&self) -> &[f32] {
-        &self.next_obs
+    /// The buffer as bytes, exactly (contents, ring position, and so the same future samples
+    /// and overwrites): the 8 bytes [`REPLAY_MAGIC`], then little-endian u64 `n_agents,
+    /// obs_dim, capacity, len, next_slot`, then little-endian f32 observations `[len, N*D]`,
+    /// actions `[len, N*2]`, rewards `[len, N]` and next observations `[len, N*D]`, each in
+    /// ring-slot order. [`ReplayBuffer::from_bytes`] reads it back.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let floats = self.obs.len() + self.act.len() + self.rew.len() + self.next_obs.len();
+        let mut out = Vec::with_capacity(REPLAY_HEADER_BYTES + 4 * floats);
+        out.extend_from_slice(REPLAY_MAGIC);
+        for v in [self.n_agents, self.obs_dim, self.capacity, self.len, self.next] {
+            out.extend_from_slice(&(v as u64).to_le_bytes());
+        }
+        for part in [&self.obs, &self.act, &self.rew, &self.next_obs] {
+            for x in part.iter() {
+                out.extend_from_slice(&x.to_le_bytes());
+            }
+        }
+        out
     }
 
-    /// Rebuild a buffer from the parts its raw accessors return (exact restore: the same
-    /// contents, ring position and therefore the same future samples and overwrites). The
-    /// lengths are checked against `len`, and `next_slot` against the ring.
-    #[allow(clippy::too_many_arguments)]
-    pub fn from_parts(
-        n_agents: usize,
-        obs_dim: usize,
-        capacity: usize,
-        next_slot: usize,
-        obs: Vec<f32>,
-        actions: Vec<f32>,
-        rewards: Vec<f32>,
-        next_obs: Vec<f32>,
-    ) -> Result<Self> {
-        let mut rb = Self::new(n_agents, obs_dim, capacity)?;
-        let (n, d) = (n_agents, obs_dim);
-        let len = rewards.len() / n;
-        if len > capacity || rewards.len() % n != 0 {
-            return Err(Error::Mismatch {
-                what: "replay buffer rewards (transitions stored)",
-                expected: format!("a multiple of {n} floats, at most {} transitions", capacity),
-                got: format!("{} floats", rewards.len()),
-            });
+    /// Read a buffer written by [`ReplayBuffer::to_bytes`]. Bytes that are not one (another
+    /// magic, a truncated or padded buffer, lengths that disagree with the header, a ring
+    /// position outside the ring) are a [`Error::ReplayFormat`] saying which.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
+        let bad = |reason: String| Error::ReplayFormat { reason };
+        if bytes.len() < REPLAY_HEADER_BYTES || &bytes[..8] != REPLAY_MAGIC {
+            return Err(bad(format!(
+                "not a chrono replay buffer ({} bytes, expected the magic {} and a {REPLAY_HEADER_BYTES}-byte header)",
+                bytes.len(),
+                String::from_utf8_lossy(REPLAY_MAGIC)
+            )));
         }
-        check_len("replay parts: obs", &obs, len * n * d)?;
-        check_len("replay parts: actions", &actions, len * n * ACT_DIM)?;
-        check_len("replay parts: next_obs", &next_obs, len * n * d)?;
+        let word = |i: usize| {
+            let w = u64::from_le_bytes(bytes[8 + 8 * i..16 + 8 * i].try_into().expect("8 bytes"));
+            usize::try_from(w).map_err(|_| bad(format!("header word {i} = {w} does not fit this machine")))
+        };
+        let (n, d, cap, len, next) = (word(0)?, word(1)?, word(2)?, word(3)?, word(4)?);
+        let mut rb = Self::new(n, d, cap).map_err(|e| bad(e.to_string()))?;
+        if len > cap {
+            return Err(bad(format!("{len} transitions in a buffer of capacity {cap}")));
+        }
         // Before the ring is full the next slot is `len`; once full, any slot.
-        let ok = if len < capacity { next_slot == len } else { next_slot < capacity };
-        if !ok {
-            return Err(Error::Mismatch {
-                what: "replay buffer next slot",
-                expected: if len < capacity { len.to_string() } else { format!("below {capacity}") },
-                got: next_slot.to_string(),
-            });
+        if (len < cap && next != len) || next >= cap {
+            return Err(bad(format!("next slot {next} for {len} transitions of capacity {cap}")));
         }
-        rb.len = len;
-        rb.next = next_slot % capacity;
-        (rb.obs, rb.act, rb.rew, rb.next_obs) = (obs, actions, rewards, next_obs);
+        // Checked: a damaged header must not overflow the size computation.
+        let floats = [n.checked_mul(d), n.checked_mul(ACT_DIM), Some(n), n.checked_mul(d)]
+            .map(|per| per.and_then(|p| p.checked_mul(len)));
+        let total = floats.iter().try_fold(0usize, |acc, k| k.and_then(|k| acc.checked_add(k)));
+        let want = total.and_then(|t| t.checked_mul(4)).and_then(|b| b.checked_add(REPLAY_HEADER_BYTES));
+        if want != Some(bytes.len()) {
+            return Err(bad(format!(
+                "{} bytes for {len} transitions of {n} agents x {d} observation floats (expected {})",
+                bytes.len(),
+                want.map_or_else(|| "more than this machine can address".to_string(), |w| w.to_string())
+            )));
+        }
+        let mut at = REPLAY_HEADER_BYTES;
+        let mut part = |k: usize| -> Vec<f32> {
+            let v =
+                bytes[at..at + 4 * k].chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+            at += 4 * k;
+            v
+        };
+        let k = floats.map(|k| k.expect("checked above"));
+        (rb.obs, rb.act, rb.rew, rb.next_obs) = (part(k[0]), part(k[1]), part(k[2]), part(k[3]));
+        (rb.len, rb.next) = (len, next);
         Ok(rb)
     }
 
@@ -436,61 +449,88 @@ mod tests {
         assert!(rb.sample_into(&mut wrong, &mut rng).is_err());
     }
 
-    #[test]
-    fn from_parts_restores_contents_ring_position_and_samples() {
+    /// A buffer of capacity 5 with `pushes` transitions pushed.
+    fn filled(pushes: usize) -> ReplayBuffer {
         let (n, d) = (2, 3);
         let mut rb = ReplayBuffer::new(n, d, 5).unwrap();
-        for t in 0..7 {
+        for t in 0..pushes {
             let (o, a, r, no) = tr(t, n, d);
             rb.push(&o, &a, &r, &no).unwrap();
         }
-        let copy = |rb: &ReplayBuffer| {
-            ReplayBuffer::from_parts(
-                rb.n_agents(),
-                rb.obs_dim(),
-                rb.capacity(),
-                rb.next_slot(),
-                rb.raw_obs().to_vec(),
-                rb.raw_actions().to_vec(),
-                rb.raw_rewards().to_vec(),
-                rb.raw_next_obs().to_vec(),
-            )
-        };
-        let mut back = copy(&rb).unwrap();
-        assert_eq!((back.len(), back.next_slot()), (5, 2));
-        // The same future: pushes overwrite the same slots, samples draw the same rows.
-        for t in 7..9 {
-            let (o, a, r, no) = tr(t, n, d);
-            rb.push(&o, &a, &r, &no).unwrap();
-            back.push(&o, &a, &r, &no).unwrap();
+        rb
+    }
+
+    fn same(a: &ReplayBuffer, b: &ReplayBuffer) -> bool {
+        (a.n_agents, a.obs_dim, a.capacity, a.len, a.next) == (b.n_agents, b.obs_dim, b.capacity, b.len, b.next)
+            && (&a.obs, &a.act, &a.rew, &a.next_obs) == (&b.obs, &b.act, &b.rew, &b.next_obs)
+    }
+
+    #[test]
+    fn bytes_round_trip_restores_contents_ring_position_and_samples() {
+        for pushes in [0, 1, 5, 7] {
+            let mut rb = filled(pushes);
+            let mut back = ReplayBuffer::from_bytes(&rb.to_bytes()).unwrap();
+            assert!(same(&rb, &back), "{pushes} pushes");
+            assert_eq!(back.to_bytes(), rb.to_bytes());
+            // The same future: pushes overwrite the same slots, samples draw the same rows.
+            for t in 7..9 {
+                let (o, a, r, no) = tr(t, 2, 3);
+                rb.push(&o, &a, &r, &no).unwrap();
+                back.push(&o, &a, &r, &no).unwrap();
+            }
+            assert!(same(&rb, &back), "{pushes} pushes, then 2");
+            let (mut r1, mut r2) = (ChaCha8Rng::seed_from_u64(4), ChaCha8Rng::seed_from_u64(4));
+            assert_eq!(rb.sample(16, &mut r1).unwrap(), back.sample(16, &mut r2).unwrap());
         }
-        assert_eq!(rb.raw_obs(), back.raw_obs());
-        let (mut r1, mut r2) = (ChaCha8Rng::seed_from_u64(4), ChaCha8Rng::seed_from_u64(4));
-        assert_eq!(rb.sample(16, &mut r1).unwrap(), back.sample(16, &mut r2).unwrap());
-        // A partly filled buffer round-trips too.
-        let mut part = ReplayBuffer::new(n, d, 10).unwrap();
-        let (o, a, r, no) = tr(0, n, d);
-        part.push(&o, &a, &r, &no).unwrap();
-        let p2 = copy(&part).unwrap();
-        assert_eq!((p2.len(), p2.next_slot(), p2.raw_next_obs()), (1, 1, part.raw_next_obs()));
-        // Inconsistent parts are errors, not panics.
-        let bad = |next: usize, cut: usize| {
-            ReplayBuffer::from_parts(
-                n,
-                d,
-                5,
-                next,
-                vec![0.0; 5 * n * d - cut],
-                vec![0.0; 10 * 2],
-                vec![0.0; 10],
-                vec![0.0; 30],
-            )
+    }
+
+    #[test]
+    fn the_byte_layout_is_the_documented_one() {
+        let rb = filled(7);
+        let b = rb.to_bytes();
+        assert_eq!(&b[..8], b"CHRRPL01");
+        let words: Vec<u64> =
+            (0..5).map(|i| u64::from_le_bytes(b[8 + 8 * i..16 + 8 * i].try_into().unwrap())).collect();
+        assert_eq!(words, [2, 3, 5, 5, 2], "n_agents, obs_dim, capacity, len, next slot");
+        assert_eq!(b.len(), 48 + 4 * 5 * (6 + 4 + 2 + 6));
+        // Slot 0 holds transition 5 (the ring wrapped): its first observation float.
+        assert_eq!(f32::from_le_bytes(b[48..52].try_into().unwrap()), 5000.0);
+    }
+
+    #[test]
+    fn bytes_that_are_not_a_buffer_are_typed_errors() {
+        let good = filled(7).to_bytes();
+        let reason = |b: &[u8]| match ReplayBuffer::from_bytes(b) {
+            Err(Error::ReplayFormat { reason }) => reason,
+            other => panic!("expected a replay format error, got {other:?}"),
         };
-        assert!(bad(2, 0).is_ok());
-        assert!(bad(5, 0).is_err(), "next slot outside the ring");
-        assert!(bad(2, 1).is_err(), "short obs");
-        assert!(ReplayBuffer::from_parts(n, d, 5, 3, vec![], vec![], vec![0.0; 3], vec![]).is_err());
-        assert!(ReplayBuffer::from_parts(n, d, 5, 1, vec![], vec![], vec![], vec![]).is_err(), "empty: next 0");
+        assert!(reason(&good[..good.len() - 1]).contains("bytes for 5 transitions"), "truncated");
+        assert!(reason(&good[..30]).contains("not a chrono replay buffer"), "truncated header");
+        assert!(reason(&[]).contains("not a chrono replay buffer"), "empty");
+        let mut padded = good.clone();
+        padded.push(0);
+        assert!(reason(&padded).contains("bytes for 5 transitions"), "padded");
+        let mut magic = good.clone();
+        magic[7] = b'2';
+        assert!(reason(&magic).contains("not a chrono replay buffer"), "wrong magic");
+        let with_word = |i: usize, v: u64| {
+            let mut b = good.clone();
+            b[8 + 8 * i..16 + 8 * i].copy_from_slice(&v.to_le_bytes());
+            b
+        };
+        assert!(reason(&with_word(3, 6)).contains("6 transitions in a buffer of capacity 5"), "len > capacity");
+        assert!(reason(&with_word(4, 5)).contains("next slot 5"), "next slot outside the ring");
+        assert!(reason(&with_word(0, 0)).contains("n_agents"), "no agents");
+        assert!(reason(&with_word(1, 4)).contains("bytes for 5 transitions of 2 agents x 4"), "obs_dim");
+        // A header whose sizes overflow is an error, not a panic or a huge allocation.
+        let mut huge = with_word(2, u64::MAX / 2);
+        for i in [3, 4] {
+            huge[8 + 8 * i..16 + 8 * i].copy_from_slice(&(u64::MAX / 4).to_le_bytes());
+        }
+        assert!(reason(&huge).contains("more than this machine can address"), "{}", reason(&huge));
+        let mut part = filled(2).to_bytes();
+        part[40..48].copy_from_slice(&1u64.to_le_bytes());
+        assert!(reason(&part).contains("next slot 1 for 2 transitions"), "a partly filled ring writes slot len next");
     }
 
     #[test]
