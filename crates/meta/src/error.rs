@@ -30,6 +30,15 @@ pub enum Error {
     /// A summary of evaluation returns that cannot be taken (no episodes, a non-finite return).
     #[error("evaluation: {0}")]
     Stats(#[from] chrono_stats::Error),
+    /// A part of a saved state (a blob's name, or a manifest key) is missing or does not
+    /// restore: `learner-0.safetensors: missing from the saved state`.
+    #[error("{part}: {reason}")]
+    SavedState {
+        /// The blob or key.
+        part: String,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// The reporter (CSV writer, progress, stop flag) failed.
     #[error("{0}")]
     Report(String),

@@ -15,12 +15,13 @@ use chrono_env::{Env, Task};
 use chrono_maddpg::{Maddpg, MaddpgConfig};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{check, Result};
+use crate::error::{check, Error, Result};
 use crate::evaluate::EvalConfig;
 use crate::gate::GateConfig;
 use crate::learner::{LearnReward, Learner, Schedule};
-use crate::state::TrainState;
-use crate::train::{train_from, EvalRow, Reporter, TrainConfig};
+use crate::reporter::{EvalRow, Reporter};
+use crate::state::{Shape, TrainState};
+use crate::train::{train_from, TrainConfig};
 
 /// The fine-tuning protocol. A TOML `[finetune]` table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -216,8 +217,10 @@ pub fn finetune(
 ) -> Result<(Learner, EvalRow)> {
     let mut state = TrainState::train(finetune_learner(maddpg, schedule, cfg)?, seed);
     let last = finetune_from(&mut state, env, task, cfg, eval, reporter)?;
-    let learner = state.slots.pop().map(|s| s.learner).expect("one learner");
-    Ok((learner, last))
+    match state.shape {
+        Shape::SingleTask(s) => Ok((s.slot.learner, last)),
+        Shape::Pretraining(_) => Err(Error::Report("fine-tuning ended with a pre-training state".into())),
+    }
 }
 
 /// Continue fine-tuning from `state` (see [`crate::train_from`]).

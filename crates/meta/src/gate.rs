@@ -23,8 +23,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{check, Result};
 use crate::learner::Learner;
-use crate::state::RngPos;
-use crate::streams::Stream;
+use crate::streams::{RngPos, Stream};
 
 /// When and how long to gate (fine-tuning only; `finetune.gate-every`, `finetune.gate-episodes`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -14,9 +14,10 @@ use serde::{Deserialize, Serialize};
 use crate::error::{check, Error, Result};
 use crate::evaluate::{evaluate, EvalConfig};
 use crate::learner::Learner;
+use crate::reporter::{emit, EvalRow, Reporter};
 use crate::reptile::{meta_step, EpsSchedule, Form};
-use crate::state::{Slot, TrainState};
-use crate::train::{EvalRow, Reporter};
+use crate::state::{Pretraining, Shape, Slot, TrainState};
+use crate::streams::{stream, Rngs, Stream};
 
 /// Which pre-training.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -123,6 +124,9 @@ impl PretrainConfig {
     }
 }
 
+/// What errors call this protocol.
+const PROTOCOL: &str = "pre-training";
+
 /// `k` distinct indices of `0..n` (partial Fisher-Yates, from the task stream).
 fn sample_tasks(n: usize, k: usize, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<usize> {
     let mut idx: Vec<usize> = (0..n).collect();
@@ -157,11 +161,14 @@ pub fn pretrain(
 ) -> Result<Pretrained> {
     let mut state = TrainState::pretrain(method, learner, tasks.len(), seed);
     let last = pretrain_from(method, &mut state, env, tasks, cfg, eval, reporter)?;
-    Ok(Pretrained { maddpg: state.theta.take().expect("a pre-training state has theta"), last })
+    match state.shape {
+        Shape::Pretraining(p) => Ok(Pretrained { maddpg: p.theta, last }),
+        Shape::SingleTask(_) => Err(Error::Report(format!("{PROTOCOL} ended with a single-task state"))),
+    }
 }
 
 /// Continue pre-training from `state` (fresh from [`TrainState::pretrain`], or loaded) until
-/// `cfg.epochs` epochs are done or the reporter says stop; `state.theta` holds the result. The
+/// `cfg.epochs` epochs are done or the reporter says stop; [`TrainState::trained`] is the result. The
 /// reporter gets what [`crate::train_from`] gives it, per epoch.
 #[allow(clippy::too_many_arguments)]
 pub fn pretrain_from(
@@ -176,12 +183,11 @@ pub fn pretrain_from(
     cfg.validate(tasks.len())?;
     eval.validate()?;
     let n_slots = if method == Method::Meta { tasks.len() } else { 1 };
-    if state.slots.len() != n_slots || state.theta.is_none() {
+    let have = state.pretraining(PROTOCOL)?.slots.len();
+    if have != n_slots {
         return Err(Error::Report(format!(
-            "a {method:?} pre-training state on {} tasks has {n_slots} learners and theta, this one has {} learners{}",
+            "a {method:?} pre-training state on {} tasks has {n_slots} learners, this one has {have}",
             tasks.len(),
-            state.slots.len(),
-            if state.theta.is_none() { " and no theta" } else { "" }
         )));
     }
     let start = Instant::now();
@@ -195,18 +201,17 @@ pub fn pretrain_from(
 
     let report =
         |state: &TrainState, eval_env: &mut Env, reporter: Option<&mut dyn Reporter>| -> Result<(EvalRow, Flow)> {
-            let theta = state.theta.as_ref().expect("checked above");
-            let mut policy = theta.actor_snapshot();
+            let mut policy = state.trained().actor_snapshot();
             policy.set_noise_std(0.0);
             let s = evaluate(eval_env, tasks, &mut policy, eval)?;
             let row = EvalRow {
                 episodes: state.done,
                 env_steps: state.env_steps(),
-                updates: state.slots.iter().map(|s| s.learner.maddpg.updates()).sum(),
+                updates: state.slots().iter().map(|s| s.learner.maddpg.updates()).sum(),
                 wall_s: wall0 + start.elapsed().as_secs_f64(),
                 eval: s,
             };
-            crate::train::emit(row, reporter)
+            emit(row, reporter)
         };
     // A resumed run's row for its last epoch is already out: recompute it only to return it.
     let (mut last, mut flow) = if state.done == 0 {
@@ -217,8 +222,10 @@ pub fn pretrain_from(
     while flow == Flow::Continue && state.done < cfg.epochs {
         let epoch = state.done;
         let chosen = sample_tasks(tasks.len(), cfg.tasks_per_epoch, &mut state.tasks);
-        let TrainState { slots, theta, .. } = &mut *state;
-        let theta = theta.as_mut().expect("checked above");
+        let TrainState { shape: Shape::Pretraining(Pretraining { slots, theta }), .. } = &mut *state else {
+            // Checked above; training does not change a state's shape.
+            return Err(Error::Report(format!("{PROTOCOL} continues a pre-training state")));
+        };
         match method {
             Method::Dr => {
                 let slot = &mut slots[0];
@@ -317,4 +324,21 @@ fn run_inner_loops(
             .collect();
         handles.into_iter().try_for_each(|h| h.join().expect("inner loop thread panicked"))
     })
+}
+
+impl TrainState {
+    /// The start of pre-training from `learner` (fresh weights, empty replay) on `n_tasks`
+    /// training tasks: META has one slot per task (its replay buffer, targets and Adam state
+    /// persist across epochs), DR one.
+    pub fn pretrain(method: Method, learner: Learner, n_tasks: usize, seed: u64) -> Self {
+        let n_slots = if method == Method::Meta { n_tasks } else { 1 };
+        let slots =
+            (0..n_slots).map(|t| Slot { learner: learner.clone(), rngs: Rngs::new(seed, 1 + t as u64) }).collect();
+        TrainState {
+            done: 0,
+            tasks: stream(seed, Stream::Tasks, 0),
+            wall_s: 0.0,
+            shape: Shape::Pretraining(Pretraining { slots, theta: learner.maddpg }),
+        }
+    }
 }

@@ -11,49 +11,9 @@ use crate::error::{check, Error, Result};
 use crate::evaluate::{evaluate, EvalConfig};
 use crate::gate::{GateConfig, GateState};
 use crate::learner::Learner;
-use crate::state::TrainState;
-use crate::stats::Summary;
-
-/// One evaluation row of a learning curve.
-#[derive(Debug, Clone, PartialEq)]
-pub struct EvalRow {
-    /// Training episodes (or epochs, for META) completed.
-    pub episodes: u64,
-    /// Env steps taken by training so far.
-    pub env_steps: u64,
-    /// Gradient updates (of all agents) so far.
-    pub updates: u64,
-    /// Wall-clock seconds since the start of training.
-    pub wall_s: f64,
-    /// Team return on the fixed evaluation episodes.
-    pub eval: Summary,
-}
-
-/// Where evaluation rows and progress go (CSV, progress bar, stop flag): the one place the
-/// library talks to the outside. Returning `Flow::Stop` ends training after the current unit
-/// (episode or epoch), without an extra row.
-pub trait Reporter {
-    /// A new evaluation row.
-    fn row(&mut self, row: &EvalRow) -> Result<Flow>;
-    /// Called after every training episode.
-    fn progress(&mut self, _episodes: u64, _env_steps: u64) -> Flow {
-        Flow::Continue
-    }
-    /// Called after every unit (episode or epoch), after its row if it had one, with the whole
-    /// training state: a reporter that writes checkpoints saves it here when it wants to.
-    fn checkpoint(&mut self, _state: &TrainState) -> Result<()> {
-        Ok(())
-    }
-}
-
-/// Hand `row` to the reporter (a resumed run passes none for the row it already wrote).
-pub(crate) fn emit(row: EvalRow, reporter: Option<&mut dyn Reporter>) -> Result<(EvalRow, Flow)> {
-    let flow = match reporter {
-        Some(rep) => rep.row(&row)?,
-        None => Flow::Continue,
-    };
-    Ok((row, flow))
-}
+use crate::reporter::{emit, EvalRow, Reporter};
+use crate::state::{Base, Shape, SingleTask, Slot, TrainState};
+use crate::streams::{stream, Rngs, Stream};
 
 /// How long and how often. A TOML `[train]` table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -104,8 +64,8 @@ pub fn train(
 ) -> Result<EvalRow> {
     let mut state = TrainState::train(learner.clone(), seed);
     let last = train_from(&mut state, env, tasks, eval_tasks, cfg, eval, reporter);
-    if let Some(slot) = state.slots.pop() {
-        *learner = slot.learner;
+    if let Shape::SingleTask(single) = state.shape {
+        *learner = single.slot.learner;
     }
     last
 }
@@ -128,17 +88,11 @@ pub fn train_from(
 ) -> Result<EvalRow> {
     cfg.validate()?;
     eval.validate()?;
-    if state.slots.len() != 1 || state.theta.is_some() {
-        return Err(Error::Report(format!(
-            "a single-task training state has one learner and no theta, this one has {} learners{}",
-            state.slots.len(),
-            if state.theta.is_some() { " and a theta" } else { "" }
-        )));
-    }
+    const PROTOCOL: &str = "single-task training";
+    let base = state.single_task(PROTOCOL)?.base;
     let start = Instant::now();
     let wall0 = state.wall_s;
     let mut rollout = Rollout::new(env);
-    let base = state.base;
     let row = |learner: &Learner, env: &mut Env, reporter: Option<&mut dyn Reporter>| -> Result<(EvalRow, Flow)> {
         let s = evaluate(env, eval_tasks, &mut learner.greedy_policy(), eval)?;
         let r = EvalRow {
@@ -153,21 +107,27 @@ pub fn train_from(
     if cfg.gate.every > 0 && tasks.len() != 1 {
         return Err(Error::Report(format!("a gate compares policies on one task, this run has {}", tasks.len())));
     }
-    if cfg.gate.every > 0 && state.gate.is_none() {
-        if state.done > 0 {
+    let resumed = state.done > 0;
+    let single = state.single_task(PROTOCOL)?;
+    if cfg.gate.every > 0 && single.gate.is_none() {
+        if resumed {
             return Err(Error::Report("a gated run resumed from a state saved without its gate".into()));
         }
-        state.gate = Some(GateState::new(&state.slots[0].learner));
+        single.gate = Some(GateState::new(&single.slot.learner));
     }
-    let (mut last, mut flow) = if state.done == 0 {
-        row(&state.slots[0].learner, env, Some(reporter))?
-    } else {
+    let (mut last, mut flow) = if resumed {
         // Resumed: the row of this unit is already out; recompute it only as the return value.
-        row(&state.slots[0].learner, env, None)?
+        row(&single.slot.learner, env, None)?
+    } else {
+        row(&single.slot.learner, env, Some(reporter))?
     };
     while flow == Flow::Continue && state.done < cfg.episodes {
-        let TrainState { slots, tasks: task_rng, gate, done, .. } = &mut *state;
-        let slot = &mut slots[0];
+        let TrainState { shape: Shape::SingleTask(SingleTask { slot, gate, .. }), tasks: task_rng, done, .. } =
+            &mut *state
+        else {
+            // Checked above; training does not change a state's shape.
+            return Err(Error::Report(format!("{PROTOCOL} continues a single-task state")));
+        };
         match gate {
             // A comparison episode (a gated run has one task, checked above).
             Some(g) if g.due(&cfg.gate, *done, cfg.episodes) => {
@@ -183,13 +143,13 @@ pub fn train_from(
                 slot.learner.train_episode(env, &mut rollout, &mut slot.rngs)?;
             }
         }
-        let (done, steps) = (slot.learner.episodes - base.episodes, slot.learner.env_steps - base.env_steps);
-        state.done = done;
-        flow = reporter.progress(done, steps);
+        let (units, steps) = (slot.learner.episodes - base.episodes, slot.learner.env_steps - base.env_steps);
+        *done = units;
+        flow = reporter.progress(units, steps);
         // A stop adds no row of its own: a resumed run then reports exactly the rows of an
         // uninterrupted one.
-        if done % cfg.eval_every == 0 || done == cfg.episodes {
-            let (r, f) = row(&state.slots[0].learner, env, Some(reporter))?;
+        if units % cfg.eval_every == 0 || units == cfg.episodes {
+            let (r, f) = row(&slot.learner, env, Some(reporter))?;
             last = r;
             if flow == Flow::Continue {
                 flow = f;
@@ -199,4 +159,17 @@ pub fn train_from(
         reporter.checkpoint(state)?;
     }
     Ok(last)
+}
+
+impl TrainState {
+    /// The start of single-task training (or fine-tuning) of `learner` with run seed `seed`.
+    pub fn train(learner: Learner, seed: u64) -> Self {
+        let base = Base { updates: learner.maddpg.updates(), env_steps: learner.env_steps, episodes: learner.episodes };
+        TrainState {
+            done: 0,
+            tasks: stream(seed, Stream::Tasks, 0),
+            wall_s: 0.0,
+            shape: Shape::SingleTask(SingleTask { slot: Slot { learner, rngs: Rngs::new(seed, 0) }, base, gate: None }),
+        }
+    }
 }
