@@ -289,7 +289,7 @@ fn go(
             exit_stopped(sig, "eval", dir, state.done, "episodes", rep.saved.as_ref().map(|(_, d)| d.as_path()))
         }
     };
-    state.slots[0].learner.maddpg.save(dir.join(CHECKPOINT))?;
+    state.trained().save(dir.join(CHECKPOINT))?;
     state::remove_all(dir)?;
     let secs = start.elapsed().as_secs_f64();
     println!(

@@ -308,11 +308,7 @@ fn go(
             exit_stopped(sig, "train", dir, state.done, p.unit, rep.saved.as_ref().map(|(_, d)| d.as_path()))
         }
     };
-    let maddpg = match &state.theta {
-        Some(theta) => theta,
-        None => &state.slots[0].learner.maddpg,
-    };
-    maddpg.save(dir.join(CHECKPOINT))?;
+    state.trained().save(dir.join(CHECKPOINT))?;
     state::remove_all(dir)?;
     let secs = start.elapsed().as_secs_f64();
     let steps = state.env_steps() - steps0;

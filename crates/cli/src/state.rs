@@ -4,16 +4,15 @@
 //! a temp folder `state/.state-<unit>.tmp-<pid>-...` (removed on any error), each fsynced, then the folder is renamed to
 //! `state/state-<unit>` (10 digits) and `state/` is fsynced. It holds
 //!
-//! - `theta.safetensors` (pre-training only): theta, a chrono-maddpg checkpoint;
-//! - `learner-<k>.safetensors`: learner k's online and target networks, Adam moments and step,
-//!   update count (the format of `Maddpg::save`);
-//! - `replay-<k>.bin`: learner k's replay buffer (see [`write_replay`]);
+//! - the blobs of the training state, one file each, named and written by chrono-meta
+//!   (`TrainState::blobs`: `theta.safetensors`, `incumbent.safetensors`,
+//!   `learner-<k>.safetensors`, `replay-<k>.bin`);
 //! - `config.toml`: the run's config when the state was written (the first state is written
 //!   before the first unit), so `--resume` can refuse a config edited since, naming the key;
-//! - `state.toml`, written last: the format, command and kind, the units done, the CSV rows
-//!   written so far, wall-clock seconds, the counters of the start, the task stream's exact
-//!   position, per learner its env steps, episodes and three streams, and the byte length and
-//!   hash (FNV-1a 64 over 64-bit words) of every other file.
+//! - `state.toml`, written last: the format, command and kind, the CSV rows written so far,
+//!   the training state's manifest (chrono-meta's `StateManifest`: units done, wall-clock
+//!   seconds, counters, stream positions), and the byte length and hash (FNV-1a 64 over 64-bit
+//!   words) of every other file.
 //!
 //! Loading checks every length and hash before it parses anything, so a truncated or corrupt
 //! file is an error naming it; [`load_newest`] then falls back to the previous state.
@@ -23,9 +22,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{anyhow, bail, Context, Result};
-use chrono_maddpg::{Maddpg, MaddpgConfig, ReplayBuffer};
-use chrono_meta::{Base, GateProgress, GateState, Learner, RngPos, Rngs, Schedule, Slot, TrainState};
-use rand_chacha::ChaCha8Rng;
+use chrono_maddpg::MaddpgConfig;
+use chrono_meta::{Schedule, StateManifest, StateSpec, TrainState};
 use serde::{Deserialize, Serialize};
 
 /// The folder of a run's states.
@@ -37,7 +35,6 @@ pub const FORMAT: &str = "chrono-state/1";
 const MANIFEST: &str = "state.toml";
 /// The run's config file, and its pinned copy inside every state.
 const CONFIG: &str = "config.toml";
-const REPLAY_MAGIC: &[u8; 8] = b"CHRRPL01";
 
 /// What a state belongs to, besides the learners.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -53,16 +50,6 @@ pub struct Header {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
-struct Stream {
-    /// The key, 64 hex digits.
-    seed: String,
-    stream: u64,
-    /// Decimal (a u128 does not fit a TOML integer).
-    word_pos: String,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, rename_all = "kebab-case")]
 struct FileSum {
     name: String,
     bytes: u64,
@@ -71,31 +58,13 @@ struct FileSum {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
-struct LearnerEntry {
-    env_steps: u64,
-    episodes: u64,
-    env_stream: Stream,
-    noise_stream: Stream,
-    replay_stream: Stream,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, rename_all = "kebab-case")]
 struct Manifest {
     format: String,
     #[serde(flatten)]
     header: Header,
-    done: u64,
-    wall_s: f64,
-    base_updates: u64,
-    base_env_steps: u64,
-    base_episodes: u64,
-    has_theta: bool,
-    task_stream: Stream,
-    learner: Vec<LearnerEntry>,
-    /// Evaluation-gated fine-tuning's progress; its incumbent is `incumbent.safetensors`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    gate: Option<GateProgress>,
+    /// The training state's own manifest (chrono-meta's): its keys sit beside the header's.
+    #[serde(flatten)]
+    state: StateManifest,
     file: Vec<FileSum>,
 }
 
@@ -143,85 +112,11 @@ impl Fnv {
     }
 }
 
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
-
-fn stream_of(r: &ChaCha8Rng) -> Stream {
-    let p = RngPos::of(r);
-    Stream { seed: hex(&p.seed), stream: p.stream, word_pos: p.word_pos.to_string() }
-}
-
-fn rng_of(s: &Stream, what: &str) -> Result<ChaCha8Rng> {
-    let bad = || anyhow!("{what}: bad stream position {s:?}");
-    if s.seed.len() != 64 {
-        return Err(bad());
-    }
-    let mut seed = [0u8; 32];
-    for (i, b) in seed.iter_mut().enumerate() {
-        *b = u8::from_str_radix(&s.seed[2 * i..2 * i + 2], 16).map_err(|_| bad())?;
-    }
-    let word_pos: u128 = s.word_pos.parse().map_err(|_| bad())?;
-    Ok(RngPos { seed, stream: s.stream, word_pos }.rng())
-}
-
-/// Write a replay buffer: `CHRRPL01`, then little-endian u64 `n_agents, obs_dim, capacity, len,
-/// next_slot`, then f32 obs `[len, N*D]`, actions `[len, N*2]`, rewards `[len, N]`, next obs
-/// `[len, N*D]`. Returns the bytes written and their hash.
-fn write_replay(path: &Path, rb: &ReplayBuffer) -> Result<(u64, u64)> {
-    let ctx = || format!("{}: write", path.display());
-    let mut out = std::io::BufWriter::with_capacity(1 << 20, File::create(path).with_context(ctx)?);
-    let (mut h, mut n) = (Fnv::new(), 0u64);
-    let mut put = |out: &mut std::io::BufWriter<File>, b: &[u8]| -> Result<()> {
-        h.update(b);
-        n += b.len() as u64;
-        out.write_all(b).with_context(ctx)
-    };
-    put(&mut out, REPLAY_MAGIC)?;
-    for v in [rb.n_agents(), rb.obs_dim(), rb.capacity(), rb.len(), rb.next_slot()] {
-        put(&mut out, &(v as u64).to_le_bytes())?;
-    }
-    let mut buf = Vec::with_capacity(1 << 16);
-    for part in [rb.raw_obs(), rb.raw_actions(), rb.raw_rewards(), rb.raw_next_obs()] {
-        for chunk in part.chunks(1 << 14) {
-            buf.clear();
-            buf.extend(chunk.iter().flat_map(|x| x.to_le_bytes()));
-            put(&mut out, &buf)?;
-        }
-    }
-    let f = out.into_inner().map_err(|e| e.into_error()).with_context(ctx)?;
-    f.sync_all().with_context(|| format!("{}: fsync", path.display()))?;
-    Ok((n, h.finish()))
-}
-
-fn read_replay(path: &Path, bytes: &[u8]) -> Result<ReplayBuffer> {
-    let bad = |why: &str| anyhow!("{}: {why}", path.display());
-    if bytes.len() < 48 || &bytes[..8] != REPLAY_MAGIC {
-        return Err(bad("not a chrono replay buffer (CHRRPL01)"));
-    }
-    let word = |i: usize| u64::from_le_bytes(bytes[8 + 8 * i..16 + 8 * i].try_into().expect("8 bytes")) as usize;
-    let (n, d, cap, len, next) = (word(0), word(1), word(2), word(3), word(4));
-    let floats = [len * n * d, len * n * 2, len * n, len * n * d];
-    let total: usize = floats.iter().sum();
-    if len > cap || bytes.len() != 48 + 4 * total {
-        return Err(bad(&format!("{} bytes for {len} transitions of {n} agents x {d} floats", bytes.len())));
-    }
-    let mut at = 48;
-    let mut parts = floats.iter().map(|&k| {
-        let v: Vec<f32> =
-            bytes[at..at + 4 * k].chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
-        at += 4 * k;
-        v
-    });
-    let (o, a, r, no) = (parts.next().unwrap(), parts.next().unwrap(), parts.next().unwrap(), parts.next().unwrap());
-    ReplayBuffer::from_parts(n, d, cap, next, o, a, r, no).map_err(|e| bad(&e.to_string()))
-}
-
-fn hash_file(path: &Path) -> Result<(u64, u64)> {
-    let bytes = std::fs::read(path).with_context(|| format!("{}: read", path.display()))?;
+/// Byte length and hash of `bytes`, as `state.toml` records them.
+fn sum_of(name: &str, bytes: &[u8]) -> FileSum {
     let mut h = Fnv::new();
-    h.update(&bytes);
-    Ok((bytes.len() as u64, h.finish()))
+    h.update(bytes);
+    FileSum { name: name.to_string(), bytes: bytes.len() as u64, hash: format!("{:016x}", h.finish()) }
 }
 
 use chrono_files::sync_dir;
@@ -311,56 +206,18 @@ pub fn save(run_dir: &Path, state: &TrainState, header: &Header) -> Result<PathB
     // Removed on every error path (a full disk, a failed fsync): nothing half-written stays.
     let guard = chrono_files::TempPath::dir_in(&states, &name).map_err(|e| anyhow!("{e}"))?;
     let tmp = guard.path().to_path_buf();
-    let mut files = Vec::new();
-    let mut sum_of = |file: &str, (bytes, h): (u64, u64)| {
-        files.push(FileSum { name: file.to_string(), bytes, hash: format!("{h:016x}") })
-    };
     // The config the run was started with, pinned: `--resume` refuses a config.toml edited since.
     let pinned =
         std::fs::read(run_dir.join(CONFIG)).with_context(|| format!("{}: read", run_dir.join(CONFIG).display()))?;
-    let p = tmp.join(CONFIG);
-    write_synced(&p, &pinned)?;
-    sum_of(CONFIG, hash_file(&p)?);
-    if let Some(theta) = &state.theta {
-        let p = tmp.join("theta.safetensors");
-        theta.save(&p)?;
-        sum_of("theta.safetensors", hash_file(&p)?);
+    write_synced(&tmp.join(CONFIG), &pinned)?;
+    let mut files = vec![sum_of(CONFIG, &pinned)];
+    // One blob in memory at a time: a META state holds several replay buffers.
+    for blob in state.blobs() {
+        let (name, bytes) = blob?;
+        write_synced(&tmp.join(&name), &bytes)?;
+        files.push(sum_of(&name, &bytes));
     }
-    if let Some(g) = &state.gate {
-        let p = tmp.join("incumbent.safetensors");
-        g.incumbent.save(&p)?;
-        sum_of("incumbent.safetensors", hash_file(&p)?);
-    }
-    let mut learners = Vec::new();
-    for (k, s) in state.slots.iter().enumerate() {
-        let f = format!("learner-{k}.safetensors");
-        let p = tmp.join(&f);
-        s.learner.maddpg.save(&p)?;
-        sum_of(&f, hash_file(&p)?);
-        let f = format!("replay-{k}.bin");
-        sum_of(&f, write_replay(&tmp.join(&f), &s.learner.replay)?);
-        learners.push(LearnerEntry {
-            env_steps: s.learner.env_steps,
-            episodes: s.learner.episodes,
-            env_stream: stream_of(&s.rngs.env),
-            noise_stream: stream_of(&s.rngs.noise),
-            replay_stream: stream_of(&s.rngs.replay),
-        });
-    }
-    let m = Manifest {
-        format: FORMAT.into(),
-        header: header.clone(),
-        done: state.done,
-        wall_s: state.wall_s,
-        base_updates: state.base.updates,
-        base_env_steps: state.base.env_steps,
-        base_episodes: state.base.episodes,
-        has_theta: state.theta.is_some(),
-        task_stream: stream_of(&state.tasks),
-        learner: learners,
-        gate: state.gate.as_ref().map(|g| g.progress.clone()),
-        file: files,
-    };
+    let m = Manifest { format: FORMAT.into(), header: header.clone(), state: state.manifest(), file: files };
     let text = toml::to_string(&m).context("serialize the state manifest")?;
     write_synced(&tmp.join(MANIFEST), text.as_bytes())?;
     sync_dir(&tmp);
@@ -415,59 +272,26 @@ pub fn load(dir: &Path, spec: &Spec<'_>) -> Result<(TrainState, Header)> {
     for f in &m.file {
         let p = dir.join(&f.name);
         let bytes = std::fs::read(&p).with_context(|| format!("{}: cannot read", p.display()))?;
-        let mut h = Fnv::new();
-        h.update(&bytes);
-        let h = h.finish();
-        if bytes.len() as u64 != f.bytes || format!("{h:016x}") != f.hash {
+        let sum = sum_of(&f.name, &bytes);
+        if sum.bytes != f.bytes || sum.hash != f.hash {
             bail!(
-                "{}: {} bytes with hash {:016x}, the state recorded {} bytes with hash {} (truncated or corrupt)",
+                "{}: {} bytes with hash {}, the state recorded {} bytes with hash {} (truncated or corrupt)",
                 p.display(),
-                bytes.len(),
-                h,
+                sum.bytes,
+                sum.hash,
                 f.bytes,
                 f.hash
             );
         }
-        data.insert(f.name.clone(), (p, bytes));
+        data.insert(f.name.clone(), bytes);
     }
     // States written before configs were pinned have no copy: nothing to check them against.
-    if let (Some((_, pinned)), Some(run_dir)) = (data.get(CONFIG), dir.parent().and_then(Path::parent)) {
+    if let (Some(pinned), Some(run_dir)) = (data.get(CONFIG), dir.parent().and_then(Path::parent)) {
         check_pinned(run_dir, pinned, dir)?;
     }
-    let file = |name: &str| data.get(name).ok_or_else(|| anyhow!("{}: lists no file {name}", mp.display()));
-    let maddpg = |name: &str| -> Result<Maddpg> {
-        let (p, _) = file(name)?;
-        Ok(Maddpg::load(spec.maddpg, p, spec.n_agents, spec.obs_dim)?)
-    };
-    let theta = if m.has_theta { Some(maddpg("theta.safetensors")?) } else { None };
-    let gate = match &m.gate {
-        None => None,
-        Some(progress) => Some(GateState { incumbent: maddpg("incumbent.safetensors")?, progress: progress.clone() }),
-    };
-    let mut slots = Vec::new();
-    for (k, l) in m.learner.iter().enumerate() {
-        let net = maddpg(&format!("learner-{k}.safetensors"))?;
-        let (p, bytes) = file(&format!("replay-{k}.bin"))?;
-        let replay = read_replay(p, bytes)?;
-        let learner = Learner::from_parts(net, replay, spec.schedule.clone(), l.env_steps, l.episodes)
-            .with_context(|| format!("{}: learner {k}", dir.display()))?;
-        let what = |s: &str| format!("{}: learner {k} {s} stream", mp.display());
-        let rngs = Rngs {
-            env: rng_of(&l.env_stream, &what("env"))?,
-            noise: rng_of(&l.noise_stream, &what("noise"))?,
-            replay: rng_of(&l.replay_stream, &what("replay"))?,
-        };
-        slots.push(Slot { learner, rngs });
-    }
-    let state = TrainState {
-        done: m.done,
-        slots,
-        theta,
-        tasks: rng_of(&m.task_stream, &format!("{}: task stream", mp.display()))?,
-        base: Base { updates: m.base_updates, env_steps: m.base_env_steps, episodes: m.base_episodes },
-        wall_s: m.wall_s,
-        gate,
-    };
+    let meta_spec =
+        StateSpec { maddpg: spec.maddpg, schedule: spec.schedule, n_agents: spec.n_agents, obs_dim: spec.obs_dim };
+    let state = TrainState::from_saved(&m.state, &data, &meta_spec).map_err(|e| anyhow!("{}: {e}", dir.display()))?;
     Ok((state, m.header))
 }
 
