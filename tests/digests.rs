@@ -4,9 +4,12 @@
 //! every digest as it is; a change that is meant to alter training must regenerate the file
 //! (`CHRONO_WRITE_DIGESTS=1 cargo test --release --test digests`) and say why in its commit.
 //!
-//! The matrix products' bits depend on the CPU's kernel path (gemm picks AVX-512 or AVX2/FMA
-//! kernels at run time), so the file keeps one table per path; a path with no table here is
-//! reported and not compared (docs/implementation-details.md, "Determinism").
+//! The matrix products' bits depend on the kernel path (gemm picks AVX-512 or AVX2/FMA kernels at
+//! run time, AVX-512 only in a build with the `avx512` feature), so the file keeps one table per
+//! path, named by `chrono_maddpg::KernelPath` of the same build as the `chrono` binary: a build
+//! with `--no-default-features` compares its runs with the `x86-64-avx2-fma` table on every CPU
+//! with AVX2 and FMA. A path with no table here is reported and not compared
+//! (docs/implementation-details.md, "Determinism").
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -45,24 +48,6 @@ fn digest(dir: &Path, csv: &str) -> String {
     }
     h = fnv1a(h, &std::fs::read(dir.join("references.csv")).expect("references.csv"));
     format!("{h:016x}")
-}
-
-/// The kernel path gemm takes on this CPU.
-fn kernel_path() -> &'static str {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            return "x86-64-avx512";
-        }
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-            return "x86-64-avx2-fma";
-        }
-        "x86-64-baseline"
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        std::env::consts::ARCH
-    }
 }
 
 #[test]
@@ -114,7 +99,7 @@ fn short_runs_of_the_presets_keep_their_bits() {
     let _ = std::fs::remove_dir_all(&base);
 
     let file = root().join("tests/data/training-digests.toml");
-    let path = kernel_path();
+    let path = chrono_maddpg::KernelPath::detect().name();
     let mut table: toml::Table = std::fs::read_to_string(&file).ok().and_then(|t| t.parse().ok()).unwrap_or_default();
     if std::env::var_os("CHRONO_WRITE_DIGESTS").is_some() {
         let mut t = toml::Table::new();

@@ -329,6 +329,54 @@ mod tests {
         Ok(())
     }
 
+    fn uniform(rng: &mut rand_chacha::ChaCha8Rng, dims: &[usize]) -> Tensor {
+        use rand::Rng;
+        let len = dims.iter().product();
+        let v: Vec<f32> = (0..len).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+        Tensor::from_vec(v, dims, &Device::Cpu).unwrap()
+    }
+
+    fn bits(t: &Tensor) -> Vec<u32> {
+        t.flatten_all().unwrap().to_vec1::<f32>().unwrap().iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// On an update's shapes (3 agents, a 128-row chunk, 64 units) and random data: the
+    /// element-wise kernels round exactly as candle's ops do (one rounding per element, the row
+    /// sum in row order; the ReLU backward up to the sign of zero), and so does the output-layer backward for one output column (one
+    /// product per element, as gemm's FMA of a single term). With two columns gemm fuses the
+    /// second product into the sum and the kernel does not: equal within 1e-6 relative.
+    #[test]
+    fn fused_kernels_round_as_candle_ops_on_random_data() -> candle_core::Result<()> {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let (g, r, h) = (3, 128, 64);
+        let z = uniform(&mut rng, &[g, r, h]);
+        let b = uniform(&mut rng, &[g, 1, h]);
+        let grad = uniform(&mut rng, &[g, r, h]);
+        assert_eq!(bits(&bias_act(z.copy()?, &b, Act::Relu)?), bits(&z.broadcast_add(&b)?.relu()?));
+        assert_eq!(bits(&bias_act(z.copy()?, &b, Act::Identity)?), bits(&z.broadcast_add(&b)?));
+        let hs = z.relu()?;
+        let mask = hs.gt(0f32)?.to_dtype(candle_core::DType::F32)?;
+        // Equal as values: the kernel writes +0 where `grad * 0` is -0 for a negative `grad`.
+        let values = |t: &Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+        assert_eq!(values(&relu_bwd(grad.copy()?, &hs)?), values(&(&grad * &mask)?));
+        assert_eq!(bits(&sum_rows(&grad)?), bits(&grad.sum_keepdim(1)?));
+        for k in [1usize, 2] {
+            let dout = uniform(&mut rng, &[g, r, k]);
+            let w = uniform(&mut rng, &[g, h, k]);
+            let got = out_bwd_mask(&dout, &w, &hs)?;
+            let want = (dout.matmul(&w.t()?)? * &mask)?;
+            if k == 1 {
+                assert_eq!(values(&got), values(&want), "k=1");
+            }
+            let (got, want) = (got.flatten_all()?.to_vec1::<f32>()?, want.flatten_all()?.to_vec1::<f32>()?);
+            for (x, y) in got.iter().zip(&want) {
+                assert!((x - y).abs() <= 1e-6 * (1.0 + y.abs()), "k={k}: {x} vs {y}");
+            }
+        }
+        Ok(())
+    }
+
     #[test]
     fn non_contiguous_input_is_an_error_not_a_panic() -> candle_core::Result<()> {
         let dev = Device::Cpu;

@@ -2,14 +2,17 @@
 //! centralized critics, soft-updated targets, a shared replay buffer, checkpoints, and a fast
 //! plain-f32 acting path. See `docs/maddpg-notes.md` for measurements and design choices.
 //!
-//! Determinism contract: with one thread (`RAYON_NUM_THREADS=1 CANDLE_NUM_THREADS=1`), the same
-//! seed, config and sequence of calls give bit-identical weights, updates and actions on the
-//! same machine. All randomness comes from `ChaCha8Rng` arguments; candle's RNG is never used.
+//! Determinism contract: the same binary, kernel path ([`KernelPath`]: gemm's AVX-512 or
+//! AVX2/FMA kernels, chosen at run time; the `avx512` feature, on by default, allows the former)
+//! and C math library, with the same seed, config and sequence of calls, give bit-identical
+//! weights, updates and actions; see [`kernel_path`] for what is and is not covered. All
+//! randomness comes from `ChaCha8Rng` arguments; candle's RNG is never used.
 
 pub mod adam;
 pub mod checkpoint;
 pub mod config;
 pub mod error;
+pub mod kernel_path;
 mod kernels;
 pub mod learner;
 mod mlp;
@@ -23,6 +26,7 @@ pub use adam::AdamState;
 pub use checkpoint::{read_dims, Checkpoint};
 pub use config::{ActorOutputInit, MaddpgConfig};
 pub use error::{Error, Result};
+pub use kernel_path::KernelPath;
 pub use learner::{soft_update, Maddpg, UpdateStats};
 pub use noise::{add_gaussian_noise, NoiseConfig};
 pub use params::{ParamLayout, ParamSpec};
