@@ -19,6 +19,8 @@ mod mlp;
 pub mod noise;
 pub mod params;
 pub mod prior;
+#[cfg(test)]
+mod reference_tests;
 pub mod replay;
 pub mod snapshot;
 
