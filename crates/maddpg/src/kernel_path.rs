@@ -5,12 +5,13 @@
 //!
 //! The same **binary** (source, `Cargo.lock`, cargo features, compiler), the same **kernel path**
 //! ([`KernelPath::detect`]), the same **C math library** (glibc's `ln`/`sin`/`cos`/`tanh`/`pow`,
-//! which the noise, the environment and candle's `tanh` call) and the same seed, config and
-//! sequence of calls give bit-identical weights, Adam moments, actions, learning curves and
-//! checkpoints. Nothing else about the machine enters: not the thread count (gemm splits a
-//! product over output tiles, never over its inner dimension, so every output element is summed
-//! in one order; chrono's own kernels are single-threaded; tested below), and not the CPU's cache
-//! sizes as long as every product's inner dimension is at most [`GEMM_CACHE_FREE_DEPTH`].
+//! which the noise, the environment, the actors' `tanh` and Adam's bias correction call) and the
+//! same seed, config and sequence of calls give bit-identical weights, Adam moments, actions,
+//! learning curves and checkpoints. Two other things about the machine do not enter the
+//! products: the thread count candle gives gemm (gemm splits a product over output tiles, never
+//! over its inner dimension, so every output element is summed in one order; tested below;
+//! chrono's own kernels are single-threaded), and the CPU's cache sizes, as long as every
+//! product's inner dimension is at most [`GEMM_CACHE_FREE_DEPTH`].
 //!
 //! What decides the kernel path (gemm 0.19, `gemm-common/src/gemm.rs`, `gemm_def!`'s
 //! `init_gemm_fn`, run once per process): if gemm was built with its `x86-v4` feature (this crate's
