@@ -6,6 +6,9 @@
 
 use std::hint::black_box;
 
+#[path = "one_thread.rs"]
+mod one_thread;
+
 use chrono_maddpg::{Batch, MaddpgConfig};
 use criterion::{BenchmarkId, Criterion, Throughput};
 use rand::{Rng, SeedableRng};
@@ -46,13 +49,5 @@ fn bench_update(c: &mut Criterion) {
 }
 
 fn main() {
-    // One thread, as measured and documented (must be set before candle's first matmul).
-    for var in ["RAYON_NUM_THREADS", "CANDLE_NUM_THREADS"] {
-        if std::env::var_os(var).is_none() {
-            std::env::set_var(var, "1");
-        }
-    }
-    let mut c = Criterion::default().configure_from_args();
-    bench_update(&mut c);
-    c.final_summary();
+    one_thread::main_on_one_thread(bench_update);
 }
