@@ -1,8 +1,9 @@
 //! chrono-env: the particle world of the paper (original MPE `core.py` physics), its
-//! chronological tasks and reward, policies that need no learning, and the one rollout loop.
+//! chronological tasks and reward, policies that need no learning, and the rollout loops (one world, many worlds).
 //!
 //! No ML, no I/O. Every random draw comes from an RNG passed in by the caller.
 pub mod batch;
+pub mod batch_rollout;
 pub mod context;
 pub mod env;
 pub mod error;
@@ -18,6 +19,7 @@ pub mod state;
 pub mod task;
 
 pub use batch::BatchEnv;
+pub use batch_rollout::{BatchObserver, BatchPolicy, BatchRollout, BatchStats, BatchStep, PerWorld};
 pub use context::OrderBelief;
 pub use env::{Env, EnvConfig};
 pub use error::EnvError;
