@@ -1,0 +1,433 @@
+//! `Mappo`: the shared actor, the centralized value, their Adam state, and one PPO iteration
+//! (collect a rollout on the batched world, GAE, minibatch epochs of clipped updates).
+
+use candle_core::{Device, Tensor};
+use chrono_env::{BatchEnv, BatchRollout};
+use chrono_maddpg::nn::{adam_step, AdamStep, OutAct, StackedMlp, CHUNK_ROWS};
+use chrono_maddpg::{AdamState, ParamLayout, ACT_DIM};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::actor::{joint_rows, GaussianActor};
+use crate::config::MappoConfig;
+use crate::error::{Error, Result};
+use crate::gae::gae;
+use crate::layout::{actor_in, ix, layout};
+use crate::losses::{gaussian_entropy, surrogate, value_loss};
+use crate::rollout::{Collector, Record, RolloutBuffer};
+
+/// What one iteration did and measured.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct IterStats {
+    /// Env steps collected (world steps).
+    pub env_steps: u64,
+    /// Team returns of the episodes that ended in the rollout.
+    pub episode_returns: Vec<f64>,
+    /// Minibatch updates done.
+    pub updates: u64,
+    /// Mean clipped-surrogate loss over the iteration's minibatches (without the entropy term).
+    pub policy_loss: f64,
+    /// Mean value loss (clipped, halved squared error).
+    pub value_loss: f64,
+    /// Entropy of the action distribution after the iteration (per agent).
+    pub entropy: f64,
+    /// Mean of `(r - 1) - ln r` over the last epoch's rows (the k3 estimator of KL(old || new)).
+    pub approx_kl: f64,
+    /// Fraction of the last epoch's rows whose ratio was clipped.
+    pub clip_fraction: f64,
+}
+
+impl IterStats {
+    /// Mean team return of the episodes that ended in the rollout (`None` if none did).
+    pub fn mean_return(&self) -> Option<f64> {
+        (!self.episode_returns.is_empty())
+            .then(|| self.episode_returns.iter().sum::<f64>() / self.episode_returns.len() as f64)
+    }
+}
+
+/// MAPPO for `N` agents. Plain data: `Clone` is a deep copy.
+#[derive(Debug, Clone)]
+pub struct Mappo {
+    cfg: MappoConfig,
+    layout: ParamLayout,
+    params: Vec<f32>,
+    adam: AdamState,
+    grads: Vec<f32>,
+    iterations: u64,
+    updates: u64,
+    lr_scale: f64,
+}
+
+/// Rows of a rollout's advantages, returns and old values, indexed as [`RolloutBuffer`]'s
+/// per-agent arrays.
+struct Targets {
+    adv: Vec<f32>,
+    ret: Vec<f32>,
+    v_old: Vec<f32>,
+}
+
+/// Per-minibatch sums for [`IterStats`].
+#[derive(Default)]
+struct Sums {
+    policy: f64,
+    value: f64,
+    kl: f64,
+    clipped: u64,
+    rows: u64,
+}
+
+impl Mappo {
+    pub(crate) fn new(cfg: MappoConfig, n_agents: usize, obs_dim: usize, rng: &mut ChaCha8Rng) -> Result<Self> {
+        let layout = layout(n_agents, obs_dim, cfg.hidden);
+        let mut params = layout.init(rng);
+        let out_w = &layout.specs[ix::ACTOR + 5];
+        let out_b = &layout.specs[ix::ACTOR + 4];
+        for s in [out_w, out_b] {
+            params[s.offset..s.offset + s.len].iter_mut().for_each(|w| *w *= cfg.actor_output_scale as f32);
+        }
+        let ls = &layout.specs[ix::LOG_STD];
+        params[ls.offset..ls.offset + ls.len].fill(cfg.log_std_init as f32);
+        Self::from_parts(cfg, n_agents, obs_dim, params, None, 0, 0)
+    }
+
+    pub(crate) fn from_parts(
+        cfg: MappoConfig,
+        n_agents: usize,
+        obs_dim: usize,
+        params: Vec<f32>,
+        adam: Option<AdamState>,
+        iterations: u64,
+        updates: u64,
+    ) -> Result<Self> {
+        if n_agents == 0 || obs_dim == 0 {
+            return Err(Error::Mismatch {
+                what: "learner (n_agents, obs_dim)",
+                expected: "both >= 1".into(),
+                got: format!("({n_agents}, {obs_dim})"),
+            });
+        }
+        let layout = layout(n_agents, obs_dim, cfg.hidden);
+        let len = layout.total_len;
+        if params.len() != len {
+            return Err(Error::Mismatch { what: "parameters", expected: len.to_string(), got: params.len().to_string() });
+        }
+        let adam = adam.unwrap_or_else(|| AdamState::new(len));
+        if adam.m.len() != len || adam.v.len() != len {
+            return Err(Error::Mismatch { what: "Adam moments", expected: len.to_string(), got: adam.m.len().to_string() });
+        }
+        Ok(Mappo { cfg, layout, params, adam, grads: vec![0.0; len], iterations, updates, lr_scale: 1.0 })
+    }
+
+    /// The configuration this learner was built with.
+    pub fn config(&self) -> &MappoConfig {
+        &self.cfg
+    }
+    /// Parameter names, shapes and offsets.
+    pub fn layout(&self) -> &ParamLayout {
+        &self.layout
+    }
+    /// All parameters, flat, in sorted name order (Reptile's theta / phi).
+    pub fn params(&self) -> &[f32] {
+        &self.params
+    }
+    /// Mutable view of [`Mappo::params`] (the Adam state is untouched).
+    pub fn params_mut(&mut self) -> &mut [f32] {
+        &mut self.params
+    }
+    /// Adam state (moments and step count).
+    pub fn adam(&self) -> &AdamState {
+        &self.adam
+    }
+    /// Zero the Adam moments and step count.
+    pub fn reset_optimizer(&mut self) {
+        self.adam = AdamState::new(self.layout.total_len);
+    }
+    /// PPO iterations done.
+    pub fn iterations(&self) -> u64 {
+        self.iterations
+    }
+    /// Minibatch updates done.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+    /// Number of agents.
+    pub fn n_agents(&self) -> usize {
+        self.layout.n_agents
+    }
+    /// Observation floats per agent.
+    pub fn obs_dim(&self) -> usize {
+        self.layout.obs_dim
+    }
+    /// Scale both learning rates by `scale` from the next update on (see
+    /// [`MappoConfig::lr_scale`]); the configured rates are unchanged. Not saved.
+    pub fn set_lr_scale(&mut self, scale: f64) {
+        self.lr_scale = scale;
+    }
+
+    /// The actor, sampling (`deterministic = false`) or acting with its mean.
+    pub fn actor(&self, deterministic: bool) -> Result<GaussianActor> {
+        GaussianActor::new(&self.layout, &self.params, deterministic)
+    }
+
+    /// Values `V_i(s)` of joint observations `joint` (`rows` rows of `N * d`), `[rows, N]`.
+    pub fn values(&self, joint: &[f32]) -> Result<Vec<f32>> {
+        let nd = self.layout.n_agents * self.layout.obs_dim;
+        let rows = joint.len() / nd;
+        let dev = Device::Cpu;
+        let net = StackedMlp::from_flat_stack(&self.layout, &self.params, ix::VALUE, 1, &dev)?;
+        let mut out = Vec::with_capacity(rows * self.layout.n_agents);
+        for r0 in (0..rows).step_by(4 * CHUNK_ROWS) {
+            let m = (4 * CHUNK_ROWS).min(rows - r0);
+            let x = Tensor::from_slice(&joint[r0 * nd..(r0 + m) * nd], (1, m, nd), &dev)?;
+            out.extend(net.forward(&x, OutAct::Identity)?.out().flatten_all()?.to_vec1::<f32>()?);
+        }
+        Ok(out)
+    }
+
+    fn check_env(&self, env: &BatchEnv) -> Result<()> {
+        let (n, ne) = (env.n_agents(), env.n_envs());
+        if n != self.layout.n_agents || chrono_env::obs_dim(n) != self.layout.obs_dim {
+            return Err(Error::Mismatch {
+                what: "batched env (agents, obs floats) vs learner",
+                expected: format!("({}, {})", self.layout.n_agents, self.layout.obs_dim),
+                got: format!("({n}, {})", chrono_env::obs_dim(n)),
+            });
+        }
+        if ne != self.cfg.envs {
+            return Err(Error::Mismatch { what: "batched env worlds (mappo.envs)", expected: self.cfg.envs.to_string(), got: ne.to_string() });
+        }
+        Ok(())
+    }
+
+    /// One PPO iteration: `rollout-steps` batched steps of `env` through `ro` (continuing where
+    /// the worlds are; the env must keep its final observations), actions drawn from
+    /// `policy_rng`; then `epochs` passes of `minibatches` clipped updates in an order drawn
+    /// from `minibatch_rng`.
+    pub fn iterate(
+        &mut self,
+        env: &mut BatchEnv,
+        ro: &mut BatchRollout,
+        policy_rng: &mut ChaCha8Rng,
+        minibatch_rng: &mut ChaCha8Rng,
+    ) -> Result<IterStats> {
+        self.check_env(env)?;
+        let (n, d, ne, t_len) = (self.layout.n_agents, self.layout.obs_dim, self.cfg.envs, self.cfg.rollout_steps);
+        let mut col = Collector {
+            actor: self.actor(false)?,
+            buf: RolloutBuffer::new(n, d, ne, t_len, self.cfg.reward),
+        };
+        col.buf.clear();
+        let ro_stats = ro.run(env, t_len, &mut col, &mut Record, policy_rng);
+        if let Some(e) = col.actor.fault.take() {
+            return Err(e);
+        }
+        let buf = col.buf;
+        // The state after the rollout's last step, when the episodes did not end there.
+        let mut last_x = vec![0f32; ne * n * d];
+        joint_rows(env.obs(), ne, n * d, &mut last_x);
+        let targets = self.targets(&buf, &last_x)?;
+        let mut sums = Sums::default();
+        let steps = t_len * ne;
+        let mut order: Vec<u32> = (0..steps as u32).collect();
+        let mb = steps.div_ceil(self.cfg.minibatches);
+        let updates0 = self.updates;
+        for epoch in 0..self.cfg.epochs {
+            shuffle(&mut order, minibatch_rng);
+            let last_epoch = epoch + 1 == self.cfg.epochs;
+            for chunk in order.chunks(mb) {
+                let s = self.minibatch(&buf, &targets, chunk)?;
+                sums.policy += s.policy;
+                sums.value += s.value;
+                if last_epoch {
+                    sums.kl += s.kl;
+                    sums.clipped += s.clipped;
+                    sums.rows += s.rows;
+                }
+            }
+        }
+        self.iterations += 1;
+        let updates = self.updates - updates0;
+        let ls = &self.layout.specs[ix::LOG_STD];
+        Ok(IterStats {
+            env_steps: ro_stats.env_steps,
+            episode_returns: ro_stats.episode_returns,
+            updates,
+            policy_loss: sums.policy / updates as f64,
+            value_loss: sums.value / updates as f64,
+            entropy: gaussian_entropy(&self.params[ls.offset..ls.offset + ls.len]),
+            approx_kl: sums.kl / sums.rows.max(1) as f64,
+            clip_fraction: sums.clipped as f64 / sums.rows.max(1) as f64,
+        })
+    }
+
+    /// Old values, GAE advantages and returns of a rollout.
+    fn targets(&self, buf: &RolloutBuffer, last_x: &[f32]) -> Result<Targets> {
+        let (n, ne, t_len) = (buf.n, buf.envs, buf.t);
+        let k = ne * n;
+        let v_old = self.values(&buf.value_x)?;
+        let v_final = self.values(&buf.final_x)?;
+        let v_last = self.values(last_x)?;
+        let mut next = vec![0f32; t_len * k];
+        for t in 0..t_len {
+            let dst = &mut next[t * k..(t + 1) * k];
+            if let Some(j) = buf.final_t.iter().position(|&ft| ft == t) {
+                dst.copy_from_slice(&v_final[j * k..(j + 1) * k]);
+            } else if t + 1 < t_len {
+                dst.copy_from_slice(&v_old[(t + 1) * k..(t + 2) * k]);
+            } else {
+                dst.copy_from_slice(&v_last);
+            }
+        }
+        let mut adv = vec![0f32; t_len * k];
+        gae(&buf.rewards, &v_old, &next, &buf.ends, self.cfg.gamma, self.cfg.gae_lambda, &mut adv);
+        let ret = adv.iter().zip(&v_old).map(|(a, v)| a + v).collect();
+        Ok(Targets { adv, ret, v_old })
+    }
+
+    /// One clipped update of the actor and the value on the world-steps `idx` (all their
+    /// agents), processed in chunks whose gradients are summed.
+    fn minibatch(&mut self, buf: &RolloutBuffer, tg: &Targets, idx: &[u32]) -> Result<Sums> {
+        let (n, d) = (buf.n, buf.d);
+        let (a_in, nd) = (actor_in(n, d), n * d);
+        let rows = idx.len() * n;
+        let dev = Device::Cpu;
+        // Advantage normalization over the minibatch's rows.
+        let (mut mean, mut sq) = (0f64, 0f64);
+        for &w in idx {
+            for &a in &tg.adv[w as usize * n..(w as usize + 1) * n] {
+                mean += a as f64;
+                sq += a as f64 * a as f64;
+            }
+        }
+        mean /= rows as f64;
+        let std = (sq / rows as f64 - mean * mean).max(0.0).sqrt();
+        let (shift, inv) = if self.cfg.normalize_advantages { (mean, 1.0 / (std + 1e-8)) } else { (0.0, 1.0) };
+        let actor = StackedMlp::from_flat_stack(&self.layout, &self.params, ix::ACTOR, 1, &dev)?;
+        let value = StackedMlp::from_flat_stack(&self.layout, &self.params, ix::VALUE, 1, &dev)?;
+        let ls_at = self.layout.specs[ix::LOG_STD].offset;
+        let log_std: Vec<f32> = self.params[ls_at..ls_at + ACT_DIM].to_vec();
+        self.grads.fill(0.0);
+        let mut dls = [0f64; ACT_DIM];
+        let mut s = Sums::default();
+        let scale = 1.0 / rows as f64;
+        let (mut xa, mut xv) = (Vec::new(), Vec::new());
+        for part in idx.chunks(CHUNK_ROWS) {
+            let m = part.len();
+            // Actor rows of these world-steps: (w, i) for every agent.
+            xa.clear();
+            xv.clear();
+            for &w in part {
+                let w = w as usize;
+                xa.extend_from_slice(&buf.actor_x[w * n * a_in..(w + 1) * n * a_in]);
+                xv.extend_from_slice(&buf.value_x[w * nd..(w + 1) * nd]);
+            }
+            let x = Tensor::from_slice(&xa, (1, m * n, a_in), &dev)?;
+            let f = actor.forward(&x, OutAct::Identity)?;
+            let mu = f.out().flatten_all()?.to_vec1::<f32>()?;
+            let mut dmu = vec![0f32; m * n * ACT_DIM];
+            for (j, &w) in part.iter().enumerate() {
+                for i in 0..n {
+                    let (r, q) = (w as usize * n + i, j * n + i);
+                    let a = &buf.actions[r * ACT_DIM..(r + 1) * ACT_DIM];
+                    let adv = ((tg.adv[r] as f64 - shift) * inv) as f32;
+                    let sur = surrogate(
+                        a,
+                        &mu[q * ACT_DIM..(q + 1) * ACT_DIM],
+                        &log_std,
+                        buf.logp[r],
+                        adv,
+                        self.cfg.clip,
+                        scale,
+                        &mut dmu[q * ACT_DIM..(q + 1) * ACT_DIM],
+                        &mut dls,
+                    );
+                    s.policy += sur.loss * scale;
+                    s.kl += (sur.ratio - 1.0) - sur.ratio.ln();
+                    s.clipped += ((sur.ratio - 1.0).abs() > self.cfg.clip) as u64;
+                    s.rows += 1;
+                }
+            }
+            let g = actor.backward_params(&x, &f, &Tensor::from_vec(dmu, (1, m * n, ACT_DIM), &dev)?)?;
+            self.accumulate(ix::ACTOR, &g)?;
+            // The value on the same world-steps: one output per agent.
+            let x = Tensor::from_slice(&xv, (1, m, nd), &dev)?;
+            let f = value.forward(&x, OutAct::Identity)?;
+            let v = f.out().flatten_all()?.to_vec1::<f32>()?;
+            let mut dv = vec![0f32; m * n];
+            for (j, &w) in part.iter().enumerate() {
+                for i in 0..n {
+                    let r = w as usize * n + i;
+                    let (l, g) = value_loss(v[j * n + i], tg.v_old[r], tg.ret[r], self.cfg.value_clip);
+                    s.value += l * scale;
+                    dv[j * n + i] = (g * scale) as f32;
+                }
+            }
+            let g = value.backward_params(&x, &f, &Tensor::from_vec(dv, (1, m, n), &dev)?)?;
+            self.accumulate(ix::VALUE, &g)?;
+        }
+        if !s.policy.is_finite() {
+            return Err(Error::NonFinite { what: "policy loss", update: self.updates });
+        }
+        if !s.value.is_finite() {
+            return Err(Error::NonFinite { what: "value loss", update: self.updates });
+        }
+        // The entropy bonus -c H: dH/dlog_std = 1 per component.
+        for (c, g) in dls.iter().enumerate() {
+            self.grads[ls_at + c] = (g - self.cfg.entropy_coef) as f32;
+        }
+        let t = self.adam.step + 1;
+        let specs = self.layout.specs.len();
+        for (range, lr) in [(ix::ACTOR..ix::VALUE, self.cfg.actor_lr), (ix::VALUE..specs, self.cfg.value_lr)] {
+            let lo = self.layout.specs[range.start].offset;
+            let last = &self.layout.specs[range.end - 1];
+            clip_global_norm(&mut self.grads[lo..last.offset + last.len], self.cfg.max_grad_norm);
+            let hp = AdamStep {
+                lr: lr * self.lr_scale,
+                beta1: self.cfg.adam_beta1,
+                beta2: self.cfg.adam_beta2,
+                eps: self.cfg.adam_eps,
+                max_norm: 0.0,
+            };
+            adam_step(&mut self.adam, &self.layout, range, &mut self.params, &mut self.grads, hp, t, self.updates)?;
+        }
+        self.adam.step = t;
+        self.updates += 1;
+        Ok(s)
+    }
+
+    /// Add the six gradient tensors of the MLP whose first spec is `first` into `self.grads`.
+    fn accumulate(&mut self, first: usize, grads: &[Tensor; 6]) -> Result<()> {
+        for (k, g) in grads.iter().enumerate() {
+            let s = &self.layout.specs[first + k];
+            let v = g.flatten_all()?.to_vec1::<f32>()?;
+            if v.len() != s.len {
+                return Err(Error::Mismatch { what: "gradient tensor", expected: s.len.to_string(), got: v.len().to_string() });
+            }
+            for (dst, x) in self.grads[s.offset..s.offset + s.len].iter_mut().zip(v) {
+                *dst += x;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Rescale `g` to L2 norm at most `max_norm` (one norm over all of it, as PyTorch's
+/// `clip_grad_norm_`); 0 disables. A non-finite norm is left for Adam's check to name.
+fn clip_global_norm(g: &mut [f32], max_norm: f64) {
+    if max_norm <= 0.0 {
+        return;
+    }
+    let norm = g.iter().map(|&x| x as f64 * x as f64).sum::<f64>().sqrt();
+    if norm.is_finite() && norm > max_norm {
+        let k = (max_norm / norm) as f32;
+        g.iter_mut().for_each(|x| *x *= k);
+    }
+}
+
+/// Fisher-Yates shuffle drawing from `rng` (one `random_range` per position, last to first).
+fn shuffle(v: &mut [u32], rng: &mut ChaCha8Rng) {
+    for i in (1..v.len()).rev() {
+        let j = rng.random_range(0..=i);
+        v.swap(i, j);
+    }
+}

@@ -1,0 +1,34 @@
+//! MAPPO (Yu et al. 2021) on chrono's batched world: one Gaussian actor shared by all agents,
+//! told apart by a one-hot agent index; a centralized value on the joint observation with one
+//! head per agent; GAE(lambda); the clipped surrogate, MAPPO's clipped value loss and an
+//! entropy bonus; advantage normalization; minibatch epochs; global gradient-norm clipping;
+//! linear learning-rate annealing. Rollouts come from many worlds at once through
+//! chrono-env's batched rollout loop; the networks, fused kernels and Adam are chrono-maddpg's
+//! (`chrono_maddpg::nn`), on candle.
+//!
+//! Determinism contract: with one thread, the same seed, config and sequence of calls give
+//! bit-identical weights on the same machine and CPU kernel path (chrono-maddpg's). Every
+//! random draw comes from a `ChaCha8Rng` argument: weights from `init`'s, actions from
+//! `iterate`'s policy stream, minibatch order from its minibatch stream, resets from the env's
+//! own per-world streams.
+//!
+//! Observation normalization is not built: chrono's observations are positions and velocities
+//! of order 1 already (the arena is 2 m wide), and nothing has measured a need for it.
+
+pub mod actor;
+pub mod config;
+pub mod error;
+pub mod evaluate;
+pub mod gae;
+pub mod layout;
+pub mod learner;
+pub mod losses;
+pub mod rollout;
+pub mod state;
+
+pub use actor::GaussianActor;
+pub use config::{MappoConfig, RewardMode};
+pub use error::{Error, Result};
+pub use evaluate::evaluate_batched;
+pub use learner::{IterStats, Mappo};
+pub use rollout::RolloutBuffer;

@@ -1,0 +1,133 @@
+//! The learner as bytes: one safetensors blob with every parameter (by its layout name), the
+//! Adam moments (`adam.m.<name>`, `adam.v.<name>`), and the counters `adam.step`,
+//! `iterations`, `updates` (i64, shape `[1]`), so a run's saved state can hold it as a named
+//! blob beside MADDPG's and resume exactly. The header has one metadata key, `format` =
+//! `chrono-mappo/1 n_agents=N obs_dim=D hidden=H`, checked on load so that another learner's
+//! file (a MADDPG checkpoint) is refused with a message naming what it is.
+
+use std::collections::HashMap;
+
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+
+use crate::config::MappoConfig;
+use crate::error::{Error, Result};
+use crate::learner::Mappo;
+use chrono_maddpg::AdamState;
+
+/// The `format` metadata's first word.
+pub const FORMAT: &str = "chrono-mappo/1";
+
+const COUNTERS: [&str; 3] = ["adam.step", "iterations", "updates"];
+
+fn format_line(n: usize, d: usize, h: usize) -> String {
+    format!("{FORMAT} n_agents={n} obs_dim={d} hidden={h}")
+}
+
+impl Mappo {
+    /// The learner as one safetensors blob (deterministic bytes: tensors in sorted name order,
+    /// one metadata key).
+    pub fn to_bytes(&self) -> Result<Vec<u8>> {
+        let l = self.layout();
+        let f32_bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+        let mut owned: Vec<(String, Dtype, Vec<usize>, Vec<u8>)> = Vec::new();
+        for (prefix, flat) in [("", self.params()), ("adam.m.", &self.adam().m[..]), ("adam.v.", &self.adam().v[..])] {
+            for s in &l.specs {
+                owned.push((format!("{prefix}{}", s.name), Dtype::F32, s.shape.clone(), f32_bytes(&flat[s.offset..s.offset + s.len])));
+            }
+        }
+        for (name, v) in COUNTERS.iter().zip([self.adam().step, self.iterations(), self.updates()]) {
+            owned.push((name.to_string(), Dtype::I64, vec![1], (v as i64).to_le_bytes().to_vec()));
+        }
+        owned.sort_by(|a, b| a.0.cmp(&b.0));
+        let views = owned
+            .iter()
+            .map(|(n, dt, shape, data)| Ok((n.as_str(), TensorView::new(*dt, shape.clone(), data).map_err(|e| Error::State(e.to_string()))?)))
+            .collect::<Result<Vec<_>>>()?;
+        let meta = HashMap::from([("format".to_string(), format_line(l.n_agents, l.obs_dim, l.hidden))]);
+        safetensors::tensor::serialize(views, Some(meta)).map_err(|e| Error::State(e.to_string()))
+    }
+
+    /// A learner from [`Mappo::to_bytes`]'s blob, for `n_agents` agents with `obs_dim`
+    /// observation floats and `cfg`'s sizes; every name, shape and value is checked.
+    pub fn from_bytes(cfg: &MappoConfig, bytes: &[u8], n_agents: usize, obs_dim: usize) -> Result<Mappo> {
+        cfg.validate()?;
+        let st = SafeTensors::deserialize(bytes).map_err(|e| Error::State(format!("not a safetensors blob ({e})")))?;
+        let format = SafeTensors::read_metadata(bytes)
+            .ok()
+            .and_then(|(_, m)| m.metadata().as_ref().and_then(|m| m.get("format").cloned()))
+            .unwrap_or_default();
+        let want = format_line(n_agents, obs_dim, cfg.hidden);
+        if format != want {
+            let what = if format.starts_with("chrono-maddpg") { "a MADDPG checkpoint, not a MAPPO learner" } else { "not this MAPPO learner" };
+            return Err(Error::State(format!("format {format:?}: {what} (expected {want:?})")));
+        }
+        let l = crate::layout::layout(n_agents, obs_dim, cfg.hidden);
+        let mut flats = Vec::new();
+        for prefix in ["", "adam.m.", "adam.v."] {
+            let mut flat = Vec::with_capacity(l.total_len);
+            for s in &l.specs {
+                let name = format!("{prefix}{}", s.name);
+                let t = st.tensor(&name).map_err(|_| Error::State(format!("missing tensor `{name}`")))?;
+                if t.dtype() != Dtype::F32 || t.shape() != s.shape.as_slice() {
+                    return Err(Error::State(format!("tensor `{name}`: {:?} {:?}, expected F32 {:?}", t.dtype(), t.shape(), s.shape)));
+                }
+                let at = flat.len();
+                flat.extend(t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])));
+                if let Some(k) = flat[at..].iter().position(|x| !x.is_finite()) {
+                    return Err(Error::State(format!("tensor `{name}` holds a non-finite value at flat index {k}")));
+                }
+            }
+            flats.push(flat);
+        }
+        let mut counters = [0u64; 3];
+        for (c, name) in counters.iter_mut().zip(COUNTERS) {
+            let t = st.tensor(name).map_err(|_| Error::State(format!("missing tensor `{name}`")))?;
+            if t.dtype() != Dtype::I64 || t.shape() != [1] {
+                return Err(Error::State(format!("tensor `{name}`: {:?} {:?}, expected I64 [1]", t.dtype(), t.shape())));
+            }
+            let b: [u8; 8] = t.data().try_into().map_err(|_| Error::State(format!("tensor `{name}`: not 8 bytes")))?;
+            let v = i64::from_le_bytes(b);
+            *c = u64::try_from(v).map_err(|_| Error::State(format!("tensor `{name}` = {v}: must be >= 0")))?;
+        }
+        let v = flats.pop().unwrap_or_default();
+        let m = flats.pop().unwrap_or_default();
+        let params = flats.pop().unwrap_or_default();
+        let adam = AdamState { m, v, step: counters[0] };
+        Mappo::from_parts(cfg.clone(), n_agents, obs_dim, params, Some(adam), counters[1], counters[2])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn round_trip_is_exact_and_bad_blobs_are_named() {
+        let cfg = MappoConfig { hidden: 8, ..Default::default() };
+        let mut a = cfg.init(3, 17, &mut ChaCha8Rng::seed_from_u64(3)).unwrap();
+        a.params_mut()[5] = 0.25;
+        let bytes = a.to_bytes().unwrap();
+        assert_eq!(bytes, a.to_bytes().unwrap(), "deterministic bytes");
+        let b = Mappo::from_bytes(&cfg, &bytes, 3, 17).unwrap();
+        assert_eq!(b.params(), a.params());
+        assert_eq!(b.adam(), a.adam());
+        assert_eq!((b.iterations(), b.updates()), (a.iterations(), a.updates()));
+        let e = Mappo::from_bytes(&cfg, &bytes, 4, 22).unwrap_err().to_string();
+        assert!(e.contains("not this MAPPO learner"), "{e}");
+        let e = Mappo::from_bytes(&cfg, &bytes[..bytes.len() / 2], 3, 17).unwrap_err().to_string();
+        assert!(e.starts_with("mappo state: not a safetensors blob"), "{e}");
+        // A MADDPG checkpoint is named as such.
+        let maddpg = chrono_maddpg::MaddpgConfig { hidden: 8, ..Default::default() }
+            .init(3, 17, &mut ChaCha8Rng::seed_from_u64(1))
+            .unwrap();
+        let dir = std::env::temp_dir().join(format!("chrono-mappo-state-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("m.safetensors");
+        maddpg.save(&path).unwrap();
+        let e = Mappo::from_bytes(&cfg, &std::fs::read(&path).unwrap(), 3, 17).unwrap_err().to_string();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(e.contains("a MADDPG checkpoint, not a MAPPO learner"), "{e}");
+    }
+}
