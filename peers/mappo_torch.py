@@ -15,7 +15,8 @@ gradient's global norm clipped to 0.5; the learning rate annealed linearly to 0.
 VMAS's simple_spread is MPE's spread task (shared coverage reward), not chrono's ordered task,
 so only the speed compares, not the returns. torch runs on --threads threads (1: chrono's
 learner is single-threaded). Prints the mean training return per --log-every iterations and
-one RESULT line: env steps/s end to end (rollout, GAE and updates; one env step = one step of
+one RESULT line: env steps per second and per CPU second (the process's; the honest figure on a
+machine shared with other work) end to end (rollout, GAE and updates; one env step = one step of
 one world), excluding the first iteration (warm-up).
 
 Usage: python peers/mappo_torch.py [--worlds 1024] [--iterations 20] [--threads 1] [--seed 0]
@@ -69,7 +70,7 @@ def main():
     steps_done, t_start, returns = 0, None, []
     for it in range(a.iterations):
         if it == 1:
-            t_start, steps_done = time.perf_counter(), 0
+            t_start, c_start, steps_done = time.perf_counter(), time.process_time(), 0
         frac = 1.0 - it / a.iterations
         for opt in (a_opt, v_opt):
             opt.param_groups[0]["lr"] = LR * frac
@@ -130,10 +131,11 @@ def main():
         steps_done += STEPS * w
         if (it + 1) % a.log_every == 0:
             print(f"iteration {it + 1}: mean training team return {returns[-1]:.2f}", flush=True)
-    dt = time.perf_counter() - t_start
+    dt, dc = time.perf_counter() - t_start, time.process_time() - c_start
     print(
         f"RESULT torch MAPPO on VMAS simple_spread, {w} worlds, {a.threads} thread: "
-        f"{steps_done / dt:,.0f} env steps/s ({steps_done} env steps in {dt:.1f} s, iterations 2..{a.iterations})"
+        f"{steps_done / dt:,.0f} env steps/s, {steps_done / dc:,.0f} env steps per CPU second "
+        f"({steps_done} env steps in {dt:.1f} s, {dc:.1f} CPU s, iterations 2..{a.iterations})"
     )
 
 
