@@ -34,12 +34,12 @@ pub use snapshot::ActorSnapshot;
 /// learners on candle (chrono-mappo) to build on instead of copying them. Thin wrappers: each
 /// delegates to the crate's own implementation, so both learners run the same code.
 pub mod nn {
-    use candle_core::{Device, Tensor};
     use crate::adam::AdamHyper;
     use crate::error::Result;
     use crate::kernels::Act;
     use crate::mlp::{Fwd, Net};
     use crate::{AdamState, ParamLayout};
+    use candle_core::{Device, Tensor};
 
     /// Rows per chunk of MADDPG's forward/backward passes (their activations stay in L2).
     pub use crate::learner::CHUNK_ROWS;

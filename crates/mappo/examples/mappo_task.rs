@@ -94,7 +94,16 @@ fn run() -> Result<(), String> {
     env.keep_final_obs(true);
     let mut ro = BatchRollout::new(&env);
     ro.reset(&mut env);
-    let scripted = mean(&evaluate_batched(&env_cfg, task, EVAL_EPISODES, EVAL_SEED, &mut PerWorld::new(ScriptedPolicy::new(task, beta))).map_err(e)?);
+    let scripted = mean(
+        &evaluate_batched(
+            &env_cfg,
+            task,
+            EVAL_EPISODES,
+            EVAL_SEED,
+            &mut PerWorld::new(ScriptedPolicy::new(task, beta)),
+        )
+        .map_err(e)?,
+    );
     println!("iteration,env_steps,wall_s,cpu_s,eval_return,scripted_return");
     let (mut wall, mut steps) = (0.0f64, 0u64);
     // CPU time of training alone: evaluations' CPU time is subtracted as it is spent.

@@ -129,14 +129,24 @@ impl MappoConfig {
         check(self.clip > 0.0 && self.clip < 1.0, "mappo.clip", self.clip, "must be in (0, 1)")?;
         check(nonneg(self.value_clip), "mappo.value-clip", self.value_clip, "must be finite and >= 0 (0 disables)")?;
         check(nonneg(self.entropy_coef), "mappo.entropy-coef", self.entropy_coef, "must be finite and >= 0")?;
-        check(nonneg(self.max_grad_norm), "mappo.max-grad-norm", self.max_grad_norm, "must be finite and >= 0 (0 disables)")?;
+        check(
+            nonneg(self.max_grad_norm),
+            "mappo.max-grad-norm",
+            self.max_grad_norm,
+            "must be finite and >= 0 (0 disables)",
+        )?;
         check(
             self.log_std_init.is_finite() && (-10.0..=2.0).contains(&self.log_std_init),
             "mappo.log-std-init",
             self.log_std_init,
             "must be in [-10, 2]",
         )?;
-        check(nonneg(self.actor_output_scale), "mappo.actor-output-scale", self.actor_output_scale, "must be finite and >= 0")?;
+        check(
+            nonneg(self.actor_output_scale),
+            "mappo.actor-output-scale",
+            self.actor_output_scale,
+            "must be finite and >= 0",
+        )?;
         check((0.0..1.0).contains(&self.adam_beta1), "mappo.adam-beta1", self.adam_beta1, "must be in [0, 1)")?;
         check((0.0..1.0).contains(&self.adam_beta2), "mappo.adam-beta2", self.adam_beta2, "must be in [0, 1)")?;
         check(pos(self.adam_eps), "mappo.adam-eps", self.adam_eps, "must be finite and > 0")

@@ -28,7 +28,11 @@ pub fn evaluate_batched<P: BatchPolicy>(
     for k in 0..episodes {
         let mut r = ChaCha8Rng::seed_from_u64(seed);
         r.set_stream(k as u64);
-        env.set_env_rng(k, r).map_err(|e| crate::Error::Mismatch { what: "evaluation env", expected: "world index".into(), got: e.to_string() })?;
+        env.set_env_rng(k, r).map_err(|e| crate::Error::Mismatch {
+            what: "evaluation env",
+            expected: "world index".into(),
+            got: e.to_string(),
+        })?;
     }
     let mut ro = BatchRollout::new(&env);
     ro.reset(&mut env);

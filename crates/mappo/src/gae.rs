@@ -24,7 +24,10 @@ pub fn gae(
     let t_len = ends.len();
     let k = if t_len == 0 { 0 } else { rewards.len() / t_len };
     assert!(
-        rewards.len() == t_len * k && values.len() == t_len * k && next_values.len() == t_len * k && adv.len() == t_len * k,
+        rewards.len() == t_len * k
+            && values.len() == t_len * k
+            && next_values.len() == t_len * k
+            && adv.len() == t_len * k,
         "gae: every array is T x K"
     );
     let mut carry = vec![0f64; k];
@@ -33,8 +36,12 @@ pub fn gae(
             carry.fill(0.0);
         }
         let row = t * k..(t + 1) * k;
-        for ((((a, c), &r), &v), &nv) in
-            adv[row.clone()].iter_mut().zip(carry.iter_mut()).zip(&rewards[row.clone()]).zip(&values[row.clone()]).zip(&next_values[row])
+        for ((((a, c), &r), &v), &nv) in adv[row.clone()]
+            .iter_mut()
+            .zip(carry.iter_mut())
+            .zip(&rewards[row.clone()])
+            .zip(&values[row.clone()])
+            .zip(&next_values[row])
         {
             let delta = r as f64 + gamma * nv as f64 - v as f64;
             *c = delta + gamma * lambda * *c;
@@ -61,9 +68,9 @@ mod tests {
         gae(&rewards, &values, &next_values, &ends, 0.9, 0.5, &mut adv);
         // t2: delta = r + 0.9 nv - v; no carry (last step).
         let a2 = [0.5 + 0.9 * 4.0 - 0.0, 1.0 + 0.9 * 1.0 - 2.0]; // [4.1, -0.1]
-        // t1: episode ended here: no carry from t2.
+                                                                 // t1: episode ended here: no carry from t2.
         let a1 = [2.0 + 0.9 * 3.0 - 1.0, 0.0 + 0.9 * -2.0 + 1.0]; // [3.7, -0.8]
-        // t0: delta + 0.45 * A1.
+                                                                  // t0: delta + 0.45 * A1.
         let a0 = [1.0 + 0.9 * 1.0 - 0.5 + 0.45 * a1[0], -1.0 + 0.9 * -1.0 - 0.0 + 0.45 * a1[1]];
         let want = [a0[0], a0[1], a1[0], a1[1], a2[0], a2[1]];
         for (i, (g, w)) in adv.iter().zip(want).enumerate() {

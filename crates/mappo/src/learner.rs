@@ -109,11 +109,19 @@ impl Mappo {
         let layout = layout(n_agents, obs_dim, cfg.hidden);
         let len = layout.total_len;
         if params.len() != len {
-            return Err(Error::Mismatch { what: "parameters", expected: len.to_string(), got: params.len().to_string() });
+            return Err(Error::Mismatch {
+                what: "parameters",
+                expected: len.to_string(),
+                got: params.len().to_string(),
+            });
         }
         let adam = adam.unwrap_or_else(|| AdamState::new(len));
         if adam.m.len() != len || adam.v.len() != len {
-            return Err(Error::Mismatch { what: "Adam moments", expected: len.to_string(), got: adam.m.len().to_string() });
+            return Err(Error::Mismatch {
+                what: "Adam moments",
+                expected: len.to_string(),
+                got: adam.m.len().to_string(),
+            });
         }
         Ok(Mappo { cfg, layout, params, adam, grads: vec![0.0; len], iterations, updates, lr_scale: 1.0 })
     }
@@ -194,7 +202,11 @@ impl Mappo {
             });
         }
         if ne != self.cfg.envs {
-            return Err(Error::Mismatch { what: "batched env worlds (mappo.envs)", expected: self.cfg.envs.to_string(), got: ne.to_string() });
+            return Err(Error::Mismatch {
+                what: "batched env worlds (mappo.envs)",
+                expected: self.cfg.envs.to_string(),
+                got: ne.to_string(),
+            });
         }
         Ok(())
     }
@@ -212,10 +224,8 @@ impl Mappo {
     ) -> Result<IterStats> {
         self.check_env(env)?;
         let (n, d, ne, t_len) = (self.layout.n_agents, self.layout.obs_dim, self.cfg.envs, self.cfg.rollout_steps);
-        let mut col = Collector {
-            actor: self.actor(false)?,
-            buf: RolloutBuffer::new(n, d, ne, t_len, self.cfg.reward),
-        };
+        let mut col =
+            Collector { actor: self.actor(false)?, buf: RolloutBuffer::new(n, d, ne, t_len, self.cfg.reward) };
         col.buf.clear();
         let ro_stats = ro.run(env, t_len, &mut col, &mut Record, policy_rng);
         if let Some(e) = col.actor.fault.take() {
@@ -401,7 +411,11 @@ impl Mappo {
             let s = &self.layout.specs[first + k];
             let v = g.flatten_all()?.to_vec1::<f32>()?;
             if v.len() != s.len {
-                return Err(Error::Mismatch { what: "gradient tensor", expected: s.len.to_string(), got: v.len().to_string() });
+                return Err(Error::Mismatch {
+                    what: "gradient tensor",
+                    expected: s.len.to_string(),
+                    got: v.len().to_string(),
+                });
             }
             for (dst, x) in self.grads[s.offset..s.offset + s.len].iter_mut().zip(v) {
                 *dst += x;

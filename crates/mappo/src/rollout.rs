@@ -58,7 +58,14 @@ impl RolloutBuffer {
 
     pub(crate) fn clear(&mut self) {
         self.t = 0;
-        for v in [&mut self.actor_x, &mut self.value_x, &mut self.actions, &mut self.logp, &mut self.rewards, &mut self.final_x] {
+        for v in [
+            &mut self.actor_x,
+            &mut self.value_x,
+            &mut self.actions,
+            &mut self.logp,
+            &mut self.rewards,
+            &mut self.final_x,
+        ] {
             v.clear();
         }
         self.ends.clear();

@@ -32,7 +32,12 @@ impl Mappo {
         let mut owned: Vec<(String, Dtype, Vec<usize>, Vec<u8>)> = Vec::new();
         for (prefix, flat) in [("", self.params()), ("adam.m.", &self.adam().m[..]), ("adam.v.", &self.adam().v[..])] {
             for s in &l.specs {
-                owned.push((format!("{prefix}{}", s.name), Dtype::F32, s.shape.clone(), f32_bytes(&flat[s.offset..s.offset + s.len])));
+                owned.push((
+                    format!("{prefix}{}", s.name),
+                    Dtype::F32,
+                    s.shape.clone(),
+                    f32_bytes(&flat[s.offset..s.offset + s.len]),
+                ));
             }
         }
         for (name, v) in COUNTERS.iter().zip([self.adam().step, self.iterations(), self.updates()]) {
@@ -41,7 +46,9 @@ impl Mappo {
         owned.sort_by(|a, b| a.0.cmp(&b.0));
         let views = owned
             .iter()
-            .map(|(n, dt, shape, data)| Ok((n.as_str(), TensorView::new(*dt, shape.clone(), data).map_err(|e| Error::State(e.to_string()))?)))
+            .map(|(n, dt, shape, data)| {
+                Ok((n.as_str(), TensorView::new(*dt, shape.clone(), data).map_err(|e| Error::State(e.to_string()))?))
+            })
             .collect::<Result<Vec<_>>>()?;
         let meta = HashMap::from([("format".to_string(), format_line(l.n_agents, l.obs_dim, l.hidden))]);
         safetensors::tensor::serialize(views, Some(meta)).map_err(|e| Error::State(e.to_string()))
@@ -58,7 +65,11 @@ impl Mappo {
             .unwrap_or_default();
         let want = format_line(n_agents, obs_dim, cfg.hidden);
         if format != want {
-            let what = if format.starts_with("chrono-maddpg") { "a MADDPG checkpoint, not a MAPPO learner" } else { "not this MAPPO learner" };
+            let what = if format.starts_with("chrono-maddpg") {
+                "a MADDPG checkpoint, not a MAPPO learner"
+            } else {
+                "not this MAPPO learner"
+            };
             return Err(Error::State(format!("format {format:?}: {what} (expected {want:?})")));
         }
         let l = crate::layout::layout(n_agents, obs_dim, cfg.hidden);
@@ -69,7 +80,12 @@ impl Mappo {
                 let name = format!("{prefix}{}", s.name);
                 let t = st.tensor(&name).map_err(|_| Error::State(format!("missing tensor `{name}`")))?;
                 if t.dtype() != Dtype::F32 || t.shape() != s.shape.as_slice() {
-                    return Err(Error::State(format!("tensor `{name}`: {:?} {:?}, expected F32 {:?}", t.dtype(), t.shape(), s.shape)));
+                    return Err(Error::State(format!(
+                        "tensor `{name}`: {:?} {:?}, expected F32 {:?}",
+                        t.dtype(),
+                        t.shape(),
+                        s.shape
+                    )));
                 }
                 let at = flat.len();
                 flat.extend(t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])));
@@ -83,7 +99,11 @@ impl Mappo {
         for (c, name) in counters.iter_mut().zip(COUNTERS) {
             let t = st.tensor(name).map_err(|_| Error::State(format!("missing tensor `{name}`")))?;
             if t.dtype() != Dtype::I64 || t.shape() != [1] {
-                return Err(Error::State(format!("tensor `{name}`: {:?} {:?}, expected I64 [1]", t.dtype(), t.shape())));
+                return Err(Error::State(format!(
+                    "tensor `{name}`: {:?} {:?}, expected I64 [1]",
+                    t.dtype(),
+                    t.shape()
+                )));
             }
             let b: [u8; 8] = t.data().try_into().map_err(|_| Error::State(format!("tensor `{name}`: not 8 bytes")))?;
             let v = i64::from_le_bytes(b);
