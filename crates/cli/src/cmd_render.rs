@@ -8,8 +8,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use chrono_render::{Episode, Style};
 
-use crate::atomic;
-use crate::cmd_rollout::{build_env, named_policy, rollout_rngs, PlannerArgs};
+use crate::cmd_rollout::{build_env, parse_policy, rollout_rngs, PlannerArgs};
 use crate::usage::Usage;
 
 /// Arguments of `chrono render`.
@@ -20,8 +19,8 @@ pub struct Args {
     task: usize,
     /// random, zero, scripted, scripted-inferred, planner (budget in --planner-*), or the path
     /// of a trained checkpoint.
-    #[arg(long, default_value = "random")]
-    policy: String,
+    #[arg(long, default_value = "random", value_parser = parse_policy)]
+    policy: chrono_run::policies::PolicyName,
     #[command(flatten)]
     planner: PlannerArgs,
     /// --policy planner: the order (task index) it plans for; default --task.
@@ -74,7 +73,7 @@ pub fn run(a: Args) -> Result<()> {
         return Err(Usage(format!("--size {}: {allowed}", a.size)).into());
     }
     let mut env = build_env(a.agents, a.beta, &a.context, a.goal_direction, a.task)?;
-    let mut policy = named_policy(&a.policy, &env, &a.planner.choice(a.agents, a.planner_task)?)?;
+    let mut policy = a.policy.build(&env, &a.planner.choice(a.agents, a.planner_task)?)?;
     let (mut env_rng, mut policy_rng) = rollout_rngs(a.seed);
     let mut ep = Episode::record(&mut env, &mut policy, &mut env_rng, &mut policy_rng)
         .with_context(|| format!("task {} with the {} policy, seed {}", a.task, a.policy, a.seed))?;
@@ -84,7 +83,7 @@ pub fn run(a: Args) -> Result<()> {
         Format::Svg => chrono_render::render_svg(&ep, &style).into_bytes(),
         Format::Gif => chrono_render::encode_gif(&ep, &style).context("--out: GIF")?,
     };
-    atomic::write(&a.out, &bytes, "--out")?;
+    chrono_run::error::write_output(&a.out, &bytes, "--out")?;
     let last = ep.frames.last().expect("a recorded episode has frames");
     println!(
         "{} steps of task {} ({} policy, beta {}, seed {}): team return {:.4}; drawn in {}",

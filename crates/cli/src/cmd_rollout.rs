@@ -1,17 +1,15 @@
 //! `chrono rollout`: play episodes and write a per-step trace.
-use std::io::Write;
 use std::path::PathBuf;
 
 use anyhow::Result;
 pub use chrono_env::rollout::rollout_rngs;
-use chrono_env::{
-    Env, EnvConfig, Flow, Observer, OrderContext, PlannerConfig, Policy, RandomPolicy, Rollout, ScenarioParams,
-    ScriptedPolicy, Task, Transition, ZeroPolicy,
-};
+use chrono_env::{Env, EnvConfig, OrderContext, PlannerConfig, Rollout, ScenarioParams, Task};
+use chrono_run::error::output_error;
+use chrono_run::policies::{PlannerChoice, PolicyName};
+use chrono_run::signals;
+use chrono_run::trace::Trace;
 
-use crate::atomic;
-use crate::signals;
-use crate::usage::{arg_error, checkpoint_error, Usage};
+use crate::usage::{arg_error, RangeError, Usage};
 
 /// Arguments of `chrono rollout`.
 #[derive(clap::Args, Debug)]
@@ -28,8 +26,8 @@ pub struct Args {
     /// random, zero, scripted, scripted-inferred (needs --context inferred), planner (the
     /// order-aware planner, an oracle of the dynamics; budget in --planner-*), or the path of a
     /// trained checkpoint.
-    #[arg(long, default_value = "random")]
-    policy: String,
+    #[arg(long, default_value = "random", value_parser = parse_policy)]
+    policy: PolicyName,
     #[command(flatten)]
     planner: PlannerArgs,
     /// --policy planner: the order (task index) it plans for; default --task. Another order is
@@ -89,7 +87,7 @@ impl PlannerArgs {
             init_std: self.planner_init_std.unwrap_or(d.init_std),
         };
         c.validate().map_err(|e| {
-            let key = e.to_string().split(" = ").next().unwrap_or("").to_string();
+            let key = e.parts().map_or(String::new(), |(key, _, _)| key.replace('_', "-"));
             arg_error(&format!("planner-{key}"), e)
         })?;
         Ok(c)
@@ -105,13 +103,9 @@ impl PlannerArgs {
     }
 }
 
-/// What `--policy planner` builds: its budget, and the order it plans for (`None`: the world's).
-#[derive(Debug, Clone, Copy, Default)]
-pub struct PlannerChoice {
-    /// The budget.
-    pub config: PlannerConfig,
-    /// The order planned for; `None` plans for the order the world scores.
-    pub order: Option<Task>,
+/// `--policy NAME`, typed.
+pub fn parse_policy(s: &str) -> Result<PolicyName, String> {
+    s.parse().map_err(|e: chrono_run::Error| e.to_string())
 }
 
 /// Build a world for `--agents`, `--beta`, `--task`, naming the flag at fault.
@@ -121,125 +115,10 @@ pub fn build_env(agents: usize, beta: f64, context: &str, goal_direction: bool, 
     let context = OrderContext::parse(context).map_err(|e| arg_error("context", e))?;
     let sp = ScenarioParams { n_agents: agents, beta, context, goal_direction, ..Default::default() };
     sp.validate().map_err(|e| {
-        let name = e.to_string().split(" = ").next().unwrap_or("").to_string();
+        let name = e.parts().map_or(String::new(), |(key, _, _)| key.to_string());
         arg_error(&name, e)
     })?;
     EnvConfig { scenario: sp, ..Default::default() }.init(t).map_err(|e| Usage(e.to_string()).into())
-}
-
-/// Writes the trace rows `episode,step,entity,x,y,vx,vy,ax,ay,reward`.
-struct Trace<W: Write> {
-    out: W,
-    episode: usize,
-    err: Option<std::io::Error>,
-}
-
-impl<W: Write> Trace<W> {
-    fn row(&mut self, r: std::fmt::Arguments<'_>) {
-        if self.err.is_none() {
-            if let Err(e) = self.out.write_fmt(r) {
-                self.err = Some(e);
-            }
-        }
-    }
-}
-
-// `{:?}` prints the shortest decimal that parses back to the same f64.
-impl<W: Write, P> Observer<P> for Trace<W> {
-    fn on_reset(&mut self, env: &Env) {
-        let (s, e) = (env.state(), self.episode);
-        for i in 0..s.n {
-            self.row(format_args!("{e},0,agent{i},{:?},{:?},{:?},{:?},,,\n", s.px[i], s.py[i], s.vx[i], s.vy[i]));
-        }
-        for k in 0..s.n {
-            self.row(format_args!("{e},0,landmark{k},{:?},{:?},,,,,\n", s.lx[k], s.ly[k]));
-        }
-    }
-    fn on_step(&mut self, t: &Transition<'_>, _: &mut P) -> Flow {
-        let (s, e) = (t.state, self.episode);
-        for i in 0..s.n {
-            self.row(format_args!(
-                "{e},{},agent{i},{:?},{:?},{:?},{:?},{:?},{:?},{:?}\n",
-                t.step,
-                s.px[i],
-                s.py[i],
-                s.vx[i],
-                s.vy[i],
-                t.actions[2 * i],
-                t.actions[2 * i + 1],
-                t.rewards[i]
-            ));
-        }
-        if t.done {
-            self.episode += 1;
-        }
-        Flow::Continue
-    }
-}
-
-/// A policy named on the command line, for `env` (its task, beta and observation); `planner`
-/// is what `planner` builds.
-pub fn named_policy(name: &str, env: &Env, planner: &PlannerChoice) -> Result<Box<dyn Policy>> {
-    let task = *env.task();
-    let beta = env.config().scenario.beta;
-    let context = env.config().scenario.context;
-    Ok(match name {
-        "random" => Box::new(RandomPolicy),
-        "zero" => Box::new(ZeroPolicy),
-        "scripted" => Box::new(ScriptedPolicy::new(task, beta)),
-        "planner" => Box::new(planner.config.init(env.config(), planner.order.unwrap_or(task))?),
-        "scripted-inferred" => {
-            if context != OrderContext::Inferred {
-                return Err(Usage(format!(
-                    "--policy scripted-inferred: reads the inferred order, needs --context inferred (got {})",
-                    context.name()
-                ))
-                .into());
-            }
-            Box::new(ScriptedPolicy::order_free(task, &env.config().scenario)?)
-        }
-        path if std::path::Path::new(path).is_file() => {
-            let (n, d, h) = chrono_maddpg::read_dims(path).map_err(|e| checkpoint_error("--policy", e))?;
-            if n != task.n_agents() {
-                return Err(Usage(format!(
-                    "--policy {path}: the checkpoint has {n} agents, the rollout {} (use --agents {n})",
-                    task.n_agents()
-                ))
-                .into());
-            }
-            if d != env.obs_dim() {
-                let with = |context, goal_direction| {
-                    ScenarioParams { n_agents: n, context, goal_direction, ..Default::default() }.obs_dim()
-                };
-                let fits = [
-                    (OrderContext::None, false, "--context none"),
-                    (OrderContext::Inferred, false, "--context inferred or oracle"),
-                    (OrderContext::None, true, "--context none --goal-direction"),
-                    (OrderContext::Inferred, true, "--context inferred or oracle --goal-direction"),
-                ]
-                .into_iter()
-                .find(|&(c, g, _)| with(c, g) == d)
-                .map_or("no observation of this build", |(_, _, flags)| flags);
-                return Err(Usage(format!(
-                    "--policy {path}: the checkpoint's actors read {d} floats per agent, this rollout's \
-                     observation has {} (--context {}); the checkpoint fits {fits}",
-                    env.obs_dim(),
-                    context.name()
-                ))
-                .into());
-            }
-            let mut p =
-                chrono_maddpg::Checkpoint::load_actors(path, n, d, h).map_err(|e| checkpoint_error("--policy", e))?;
-            p.set_noise_std(0.0);
-            Box::new(p)
-        }
-        other => {
-            return Err(Usage(format!(
-                "--policy {other}: must be random, zero, scripted, scripted-inferred, planner or a checkpoint file (none found at that path)"
-            ))
-            .into())
-        }
-    })
 }
 
 /// Run `chrono rollout`.
@@ -248,14 +127,13 @@ pub fn run(a: Args) -> Result<()> {
     if a.episodes == 0 {
         return Err(Usage("--episodes 0: must be at least 1".into()).into());
     }
-    let mut policy = named_policy(&a.policy, &env, &a.planner.choice(a.agents, a.planner_task)?)?;
+    let mut policy = a.policy.build(&env, &a.planner.choice(a.agents, a.planner_task)?)?;
     // SIGINT / SIGTERM end the rollout between episodes, through the normal path out, so the
     // partial trace (a temp file beside --out) is removed and --out is left as it was.
     signals::install();
-    let mut file = atomic::create(&a.out, "--out")?;
+    let mut file = chrono_files::OutputFile::create(&a.out).map_err(|e| output_error("--out", e))?;
     let (mut env_rng, mut policy_rng) = rollout_rngs(a.seed);
-    let mut trace = Trace { out: file.writer(), episode: 0, err: None };
-    trace.row(format_args!("episode,step,entity,x,y,vx,vy,ax,ay,reward\n"));
+    let mut trace = Trace::new(file.writer());
     let mut ro = Rollout::new(&env);
     let mut total = 0.0;
     for k in 0..a.episodes {
@@ -266,19 +144,19 @@ pub fn run(a: Args) -> Result<()> {
             std::process::exit(signals::exit_code(sig));
         }
         total += ro.episode(&mut env, &mut policy, &mut trace, &mut env_rng, &mut policy_rng).team_return;
-        if trace.err.is_some() {
+        if trace.failed() {
             break;
         }
     }
-    if let Some(e) = trace.err.take() {
+    if let Some(e) = trace.take_error() {
         return Err(anyhow::anyhow!("--out {}: write: {e}", a.out.display()));
     }
-    atomic::commit(file, "--out")?;
+    file.commit().map_err(|e| output_error("--out", e))?;
     println!(
         "{} episodes of task {} ({} policy, beta {}): mean team return {:.4}; trace in {}",
         a.episodes,
         a.task,
-        a.policy,
+        a.policy.name(),
         a.beta,
         total / a.episodes as f64,
         a.out.display()

@@ -10,8 +10,6 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-mod atomic;
-mod children;
 mod cmd_eval;
 mod cmd_experiment;
 mod cmd_orders;
@@ -21,19 +19,12 @@ mod cmd_report;
 mod cmd_rollout;
 mod cmd_tasks;
 mod cmd_train;
-mod config;
 #[cfg(test)]
 mod documented_commands;
-mod experiment;
-mod progress;
-mod rundir;
-mod runlock;
-mod signals;
-mod state;
-mod training;
 mod usage;
 
-pub use usage::Usage;
+use chrono_run::signals;
+pub use chrono_run::Usage;
 
 /// Multi-agent chronological planning: the particle world of Hu et al. (2023), MADDPG and
 /// Reptile-MADDPG.
@@ -92,11 +83,29 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            let code = if e.is::<Usage>() { 2 } else { 1 };
+            let code = if is_usage(&e) { 2 } else { 1 };
             eprintln!("error: {}", one_line(&e));
             ExitCode::from(code)
         }
     }
+}
+
+/// Whether the user can fix `e` by changing the input (exit code 2).
+fn is_usage(e: &anyhow::Error) -> bool {
+    e.is::<Usage>() || e.downcast_ref::<chrono_run::Error>().is_some_and(chrono_run::Error::is_usage)
+}
+
+/// Print how to continue a stopped run and exit with the signal's code (130, 143).
+pub fn exit_stopped(
+    signal: i32,
+    command: &str,
+    dir: &std::path::Path,
+    done: u64,
+    unit: chrono_run::driver::Unit,
+    saved: Option<&std::path::Path>,
+) -> ! {
+    eprintln!("{}", chrono_run::driver::stopped_message(signal, command, dir, done, unit, saved));
+    std::process::exit(signals::exit_code(signal))
 }
 
 /// The error and its causes on one line, each cause once: a library error that shows its

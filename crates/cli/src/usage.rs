@@ -1,40 +1,37 @@
-//! A bad argument or config value: the binary exits with code 2 (usage) for these.
+//! A bad argument: the binary exits with code 2 (usage) for these.
 
-/// An argument or config value that is not allowed; the message names it and what is allowed.
-#[derive(Debug)]
-pub struct Usage(pub String);
+pub use chrono_run::Usage;
 
-impl std::fmt::Display for Usage {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
+/// A library's range error, read from its typed fields: the key at fault, the value given
+/// and what is allowed.
+pub trait RangeError: std::fmt::Display {
+    /// `(key, value, allowed)`, or `None` for an error of another kind.
+    fn parts(&self) -> Option<(&str, &str, &str)>;
+}
+
+impl RangeError for chrono_env::EnvError {
+    fn parts(&self) -> Option<(&str, &str, &str)> {
+        match self {
+            chrono_env::EnvError::OutOfRange { name, value, allowed } => Some((name, value, allowed)),
+            _ => None,
+        }
     }
 }
 
-impl std::error::Error for Usage {}
+impl RangeError for chrono_meta::Error {
+    fn parts(&self) -> Option<(&str, &str, &str)> {
+        match self {
+            chrono_meta::Error::InvalidConfig { field, value, expected } => Some((field, value, expected)),
+            _ => None,
+        }
+    }
+}
 
-/// Turn a library validation error about argument `arg` into a usage error naming `--arg`.
-pub fn arg_error(arg: &str, e: impl std::fmt::Display) -> anyhow::Error {
-    let msg = e.to_string();
-    // Library errors read "name = value: allowed"; name the command-line flag instead.
-    let msg = match msg.split_once(" = ") {
-        Some((_, rest)) => format!("--{arg} {rest}"),
-        None => format!("--{arg}: {msg}"),
+/// A library range error about the value of flag `--arg`: a usage error naming the flag.
+pub fn arg_error(arg: &str, e: impl RangeError) -> anyhow::Error {
+    let msg = match e.parts() {
+        Some((_, value, allowed)) => format!("--{arg} {value}: {allowed}"),
+        None => format!("--{arg}: {e}"),
     };
     Usage(msg).into()
-}
-
-/// A checkpoint the user named with `flag` (`--checkpoint`, `--policy`) that does not load: a
-/// wrong, corrupt or non-finite file is theirs to replace (exit 2); a failed read is I/O (1).
-/// The library's message already names the file ("checkpoint PATH: ..."): the flag replaces
-/// the word instead of repeating the path.
-pub fn checkpoint_error(flag: &str, e: chrono_maddpg::Error) -> anyhow::Error {
-    let msg = e.to_string();
-    let msg = match msg.strip_prefix("checkpoint ") {
-        Some(rest) => format!("{flag} {rest}"),
-        None => format!("{flag}: {msg}"),
-    };
-    match e {
-        chrono_maddpg::Error::CheckpointIo { .. } | chrono_maddpg::Error::Candle(_) => anyhow::anyhow!(msg),
-        _ => Usage(msg).into(),
-    }
 }

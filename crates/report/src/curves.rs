@@ -25,6 +25,11 @@ pub const FIRST_COLUMNS: [&str; 2] = ["episode", "epoch"];
 /// The header of a fine-tuning curve, as a string (for messages and writers).
 pub const HEADER: &str = "episode,env_steps,updates,wall_s,mean_return,ci95,std,n";
 
+/// The header a run writes when its first column is `first` (one of [`FIRST_COLUMNS`]).
+pub fn header(first: &str) -> String {
+    format!("{first},{}", COLUMNS.join(","))
+}
+
 /// What to put on the x axis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum XAxis {
@@ -53,6 +58,24 @@ pub struct Row {
     pub std: f64,
     /// Number of evaluation episodes.
     pub n: u64,
+}
+
+impl Row {
+    /// The CSV fields of this row as a run writes them: counts as integers, wall seconds to the
+    /// millisecond, the returns in their shortest exact form (so [`Curve::parse`] reads back the
+    /// same bits).
+    pub fn fields(&self) -> Vec<String> {
+        vec![
+            self.x.to_string(),
+            self.env_steps.to_string(),
+            self.updates.to_string(),
+            format!("{:.3}", self.wall_s),
+            format!("{:?}", self.mean_return),
+            format!("{:?}", self.ci95),
+            format!("{:?}", self.std),
+            self.n.to_string(),
+        ]
+    }
 }
 
 /// One run's learning curve (one seed of one method).

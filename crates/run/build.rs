@@ -1,4 +1,5 @@
-//! Records the git commit the binary was built from (if git and a checkout are there).
+//! Records the git commit chrono was built from, if git and a checkout are there (written into
+//! every run directory's command.txt).
 fn main() {
     let commit = std::process::Command::new("git")
         .args(["rev-parse", "--short=12", "HEAD"])

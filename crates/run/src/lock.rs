@@ -18,9 +18,7 @@ use std::fs::File;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
-
-use crate::usage::Usage;
+use crate::error::{Context, Result, Usage};
 
 /// The lock file's name inside a run directory.
 pub const LOCK: &str = "run.lock";

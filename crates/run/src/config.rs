@@ -3,13 +3,11 @@
 
 use std::path::Path;
 
-use anyhow::Result;
 use chrono_env::{EnvConfig, OrderContext, PlannerConfig, ScenarioParams, Split, Task};
 use chrono_maddpg::MaddpgConfig;
 use chrono_meta::{EvalConfig, FinetuneConfig, PretrainConfig, Schedule, TrainConfig};
 use serde::{Deserialize, Serialize};
 
-use crate::usage::Usage;
 
 /// What `chrono train` trains.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -22,6 +20,17 @@ pub enum Kind {
     Dr,
     /// Reptile-MADDPG pre-training on the training tasks.
     Meta,
+}
+
+impl Kind {
+    /// The name as a config writes it.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Kind::Maddpg => "maddpg",
+            Kind::Dr => "dr",
+            Kind::Meta => "meta",
+        }
+    }
 }
 
 /// `[run]`: what to run and its seed.
@@ -179,50 +188,116 @@ fn line_of(text: &str, offset: usize) -> usize {
     text[..offset.min(text.len())].bytes().filter(|&b| b == b'\n').count() + 1
 }
 
-/// Parse `text` (from `path`) with `--set` overrides applied, then validate.
-pub fn load(path: &Path, sets: &[String]) -> Result<Resolved> {
-    load_with_flags(path, sets, &[])
+/// What is wrong with a config; every message names where the value came from (the file and
+/// its line, the `--set`, or the flag) and the key.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ConfigError {
+    /// The config file cannot be read.
+    #[error("--config {path}: cannot read: {cause}")]
+    Read {
+        /// The file.
+        path: String,
+        /// The OS error.
+        cause: String,
+    },
+    /// Text that is not TOML or does not fit the schema; `origin` is `FILE:LINE` or the
+    /// `--set` that gave it.
+    #[error("{origin}: {message}")]
+    Schema {
+        /// Where the text came from.
+        origin: String,
+        /// What is wrong (with a "did you mean" for a misspelled key or value).
+        message: String,
+    },
+    /// A value out of its range, from the file.
+    #[error("{file}: {key} = {value}: {why}")]
+    Invalid {
+        /// The config file.
+        file: String,
+        /// The dotted key.
+        key: String,
+        /// The value.
+        value: String,
+        /// What is allowed.
+        why: String,
+    },
+    /// A value out of its range that an override gave (`--set KEY=VALUE` or a flag).
+    #[error("{origin}: {why}")]
+    Override {
+        /// The override as the user typed it.
+        origin: String,
+        /// The dotted key.
+        key: String,
+        /// What is allowed.
+        why: String,
+    },
+    /// A combination of values that does not go together, from the file.
+    #[error("{file}: {message}")]
+    Conflict {
+        /// The config file.
+        file: String,
+        /// The keys, the values and why.
+        message: String,
+    },
 }
 
-/// [`load`], with overrides that come from a command's own flags: `(flag, set)`, e.g.
-/// `("--episodes 0", "train.episodes=0")`, applied after `sets`. An error in a value that an
-/// override gave names that override (`--set env.beta=-1: ...`, `--episodes 0: ...`), not the
-/// config file.
-pub fn load_with_flags(path: &Path, sets: &[String], flags: &[(String, String)]) -> Result<Resolved> {
+/// A command-line flag that sets config values, e.g. `--episodes 0` sets `train.episodes`:
+/// applied to the typed config after the file and the `--set`s, before validation, and named
+/// (instead of the file) in an error about a key it set.
+pub struct Flag {
+    origin: String,
+    keys: Vec<&'static str>,
+    set: Box<dyn Fn(&mut Config)>,
+}
+
+impl Flag {
+    /// A flag typed as `origin` that sets `keys` with `set`.
+    pub fn new(origin: impl Into<String>, keys: &[&'static str], set: impl Fn(&mut Config) + 'static) -> Self {
+        Flag { origin: origin.into(), keys: keys.to_vec(), set: Box::new(set) }
+    }
+}
+
+impl std::fmt::Debug for Flag {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Flag({} -> {:?})", self.origin, self.keys)
+    }
+}
+
+/// Read the config file `path`, apply `sets` (`--set KEY=VALUE`) and `flags`, validate.
+pub fn load(path: &Path, sets: &[String], flags: &[Flag]) -> Result<Resolved, ConfigError> {
     let name = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| Usage(format!("--config {name}: cannot read: {e}")))?;
-    parse_with_flags(&name, &text, sets, flags)
+    let text =
+        std::fs::read_to_string(path).map_err(|e| ConfigError::Read { path: name.clone(), cause: e.to_string() })?;
+    parse(&name, &text, sets, flags)
 }
 
-/// Parse and validate a config text with `--set` overrides and flag overrides (see
-/// [`load_with_flags`]); `name` is used in errors.
-pub fn parse_with_flags(name: &str, text: &str, sets: &[String], flags: &[(String, String)]) -> Result<Resolved> {
-    let mut table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
-        let line = e.span().map(|s| format!(":{}", line_of(text, s.start))).unwrap_or_default();
-        Usage(format!("{name}{line}: {}", e.message().trim()))
-    })?;
+/// Parse a config text (`name` in errors), apply `sets` and `flags`, validate.
+pub fn parse(name: &str, text: &str, sets: &[String], flags: &[Flag]) -> Result<Resolved, ConfigError> {
+    let schema = |origin: String, message: String| ConfigError::Schema { origin, message };
+    let at_line = |e: &toml::de::Error| e.span().map(|s| format!("{name}:{}", line_of(text, s.start))).unwrap_or(name.into());
+    let mut table: toml::Table =
+        text.parse().map_err(|e: toml::de::Error| schema(at_line(&e), e.message().trim().to_string()))?;
     // The file alone first, so an error in it names its line.
     if let Err(e) = toml::from_str::<Config>(text) {
-        let line = e.span().map(|s| format!(":{}", line_of(text, s.start))).unwrap_or_default();
-        return Err(Usage(format!("{name}{line}: {}", explain(e.message()))).into());
+        return Err(schema(at_line(&e), explain(e.message())));
     }
-    // Every override with where it came from.
-    let overrides: Vec<(String, &str)> = sets
-        .iter()
-        .map(|s| (format!("--set {s}"), s.as_str()))
-        .chain(flags.iter().map(|(f, s)| (f.clone(), s.as_str())))
-        .collect();
-    // One override at a time, so that a bad value is reported with the override that gave it
+    // One `--set` at a time, so that a bad value is reported with the `--set` that gave it
     // (serde's message for a bad enum value names neither the key nor the line).
-    for (origin, s) in &overrides {
-        apply_set(&mut table, s).map_err(|e| Usage(format!("{origin}: {e}")))?;
+    let mut origins: Vec<(String, String)> = Vec::new();
+    for s in sets {
+        let origin = format!("--set {s}");
+        apply_set(&mut table, s).map_err(|why| schema(origin.clone(), why))?;
         if let Err(e) = Config::deserialize(toml::Value::Table(table.clone())) {
-            return Err(Usage(format!("{origin}: {}", explain(e.message()))).into());
+            return Err(schema(origin, explain(e.message())));
         }
+        origins.push((set_key(s), origin));
     }
-    let cfg: Config = Config::deserialize(toml::Value::Table(table))
-        .map_err(|e| Usage(format!("{name} with --set: {}", explain(e.message()))))?;
-    resolve(name, cfg).map_err(|e| blame_override(e, name, &overrides))
+    let mut cfg = Config::deserialize(toml::Value::Table(table)).map_err(|e| schema(name.into(), explain(e.message())))?;
+    for f in flags {
+        (f.set)(&mut cfg);
+        origins.extend(f.keys.iter().map(|k| (k.to_string(), f.origin.clone())));
+    }
+    resolve(cfg).map_err(|bad| bad.blame(name, &origins))
 }
 
 /// The key of a dotted `--set` (`-` and `_` alike, as the schema reads both).
@@ -230,21 +305,78 @@ fn set_key(set: &str) -> String {
     set.split_once('=').map_or(set, |(k, _)| k).trim().replace('_', "-")
 }
 
-/// A validation error `NAME: KEY = VALUE: why` about a key an override set: `ORIGIN: why`.
-fn blame_override(e: anyhow::Error, name: &str, overrides: &[(String, &str)]) -> anyhow::Error {
-    let msg = e.to_string();
-    let Some(body) = msg.strip_prefix(&format!("{name}: ")) else { return e };
-    let Some((key, rest)) = body.split_once(" = ") else { return e };
-    let key = key.replace('_', "-");
-    match overrides.iter().rev().find(|(_, s)| set_key(s) == key) {
-        Some((origin, _)) => {
-            // `rest` is `VALUE: why`; the override already shows the value.
-            let explained = explain(rest);
-            let why = explained.split_once(": ").map_or(explained.as_str(), |(_, why)| why);
-            Usage(format!("{origin}: {why}")).into()
+/// A validation failure before it is told where its value came from.
+enum Bad {
+    /// `key = value: why`.
+    Value { key: String, value: String, why: String },
+    /// Keys that do not go together; the message names them.
+    Conflict { key: String, message: String },
+}
+
+impl Bad {
+    /// The error naming the override that set `key` last, else the file.
+    fn blame(self, file: &str, origins: &[(String, String)]) -> ConfigError {
+        let key = match &self {
+            Bad::Value { key, .. } | Bad::Conflict { key, .. } => key.replace('_', "-"),
+        };
+        let origin = origins.iter().rev().find(|(k, _)| *k == key).map(|(_, o)| o.clone());
+        match (self, origin) {
+            (Bad::Value { key, why, .. }, Some(origin)) => ConfigError::Override { origin, key, why: explain_value(&why) },
+            (Bad::Conflict { key, message }, Some(origin)) => {
+                let why = message.split_once(": ").map_or(message.as_str(), |(_, why)| why).to_string();
+                ConfigError::Override { origin, key, why }
+            }
+            (Bad::Value { key, value, why }, None) => {
+                ConfigError::Invalid { file: file.into(), key, value, why: explain_value(&why) }
+            }
+            (Bad::Conflict { message, .. }, None) => ConfigError::Conflict { file: file.into(), message },
         }
-        None => Usage(explain(&msg)).into(),
     }
+
+    /// A library's range error about a key of `section` (its name is the key inside the
+    /// section, or already the whole dotted key).
+    fn from_env(section: &str, e: chrono_env::EnvError) -> Bad {
+        match e {
+            chrono_env::EnvError::OutOfRange { name, value, allowed } => {
+                Bad::Value { key: dotted(section, &name), value, why: allowed }
+            }
+            other => Bad::Value { key: section.into(), value: String::new(), why: other.to_string() },
+        }
+    }
+
+    fn from_maddpg(e: chrono_maddpg::Error) -> Bad {
+        match e {
+            chrono_maddpg::Error::InvalidConfig { field, value, expected } => {
+                Bad::Value { key: field.to_string(), value, why: expected.to_string() }
+            }
+            other => Bad::Value { key: "maddpg".into(), value: String::new(), why: other.to_string() },
+        }
+    }
+
+    fn from_meta(e: chrono_meta::Error) -> Bad {
+        match e {
+            chrono_meta::Error::InvalidConfig { field, value, expected } => {
+                Bad::Value { key: field.to_string(), value, why: expected.to_string() }
+            }
+            chrono_meta::Error::Maddpg(e) => Bad::from_maddpg(e),
+            chrono_meta::Error::Env(e) => Bad::from_env("", e),
+            other => Bad::Value { key: String::new(), value: String::new(), why: other.to_string() },
+        }
+    }
+}
+
+/// `section.name`, unless `name` is already dotted under `section` (or there is no section).
+fn dotted(section: &str, name: &str) -> String {
+    if section.is_empty() || name.starts_with(&format!("{section}.")) {
+        name.to_string()
+    } else {
+        format!("{section}.{name}")
+    }
+}
+
+/// A "did you mean" for a value from a list (`must be one of none, inferred, oracle`).
+fn explain_value(why: &str) -> String {
+    explain(why)
 }
 
 /// The candidate nearest `bad`, if near enough to be a typo.
@@ -258,7 +390,7 @@ fn nearest<'a>(bad: &str, candidates: impl Iterator<Item = &'a str>) -> Option<&
 
 /// One line, with a "did you mean" for a misspelled key or value, and a section named as a
 /// table rather than by its Rust type.
-pub(crate) fn explain(message: &str) -> String {
+pub fn explain(message: &str) -> String {
     let msg = message.trim().replace('\n', " ");
     // serde: "invalid type: integer `3`, expected struct EnvSection"
     if let Some((head, ty)) = msg.split_once(", expected struct ") {
@@ -302,11 +434,11 @@ fn edit_distance(a: &str, b: &str) -> usize {
 }
 
 /// `--set a.b=value`: the value is TOML (`3`, `1.5`, `true`, `[0, 1]`, `"x"`), or else a string.
-fn apply_set(table: &mut toml::Table, set: &str) -> Result<()> {
-    let (key, raw) = set.split_once('=').ok_or_else(|| Usage("must be KEY=VALUE, e.g. env.beta=1.5".to_string()))?;
+fn apply_set(table: &mut toml::Table, set: &str) -> Result<(), String> {
+    let (key, raw) = set.split_once('=').ok_or_else(|| "must be KEY=VALUE, e.g. env.beta=1.5".to_string())?;
     let key = key.trim();
     if raw.trim().parse::<u64>().is_ok_and(|v| v > i64::MAX as u64) {
-        return Err(Usage(format!("must be at most {} (TOML integers are signed 64-bit)", i64::MAX)).into());
+        return Err(format!("must be at most {} (TOML integers are signed 64-bit)", i64::MAX));
     }
     let value = match format!("v = {raw}").parse::<toml::Table>() {
         Ok(mut t) => t.remove("v").expect("parsed"),
@@ -314,7 +446,7 @@ fn apply_set(table: &mut toml::Table, set: &str) -> Result<()> {
     };
     let parts: Vec<&str> = key.split('.').collect();
     if parts.iter().any(|p| p.is_empty()) {
-        return Err(Usage("empty key part".to_string()).into());
+        return Err("empty key part".to_string());
     }
     // `--set env=3`: a whole section replaced by a value.
     if !value.is_table() {
@@ -325,15 +457,13 @@ fn apply_set(table: &mut toml::Table, set: &str) -> Result<()> {
         }
         if let Some(section) = at.and_then(|t| t.get(parts[parts.len() - 1])).and_then(|v| v.as_table()) {
             let example = section.keys().next().map(|k| format!(", e.g. --set {key}.{k}=...")).unwrap_or_default();
-            return Err(
-                Usage(format!("`{key}` is a section of keys, not a value; set one of its keys{example}")).into()
-            );
+            return Err(format!("`{key}` is a section of keys, not a value; set one of its keys{example}"));
         }
     }
     let mut t = table;
     for p in &parts[..parts.len() - 1] {
         let entry = t.entry(p.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        t = entry.as_table_mut().ok_or_else(|| Usage(format!("{p} is not a table")))?;
+        t = entry.as_table_mut().ok_or_else(|| format!("{p} is not a table"))?;
     }
     let last = parts[parts.len() - 1];
     // A run directory from before the kebab-case keys may spell this key with underscores.
@@ -355,57 +485,51 @@ impl Resolved {
     }
 }
 
-fn resolve(name: &str, cfg: Config) -> Result<Resolved> {
-    let bad = |e: &dyn std::fmt::Display, section: &str| -> anyhow::Error {
-        let msg = e.to_string();
-        let msg = if msg.starts_with(&format!("{section}.")) || section.is_empty() {
-            msg
-        } else {
-            format!("{section}.{msg}")
-        };
-        Usage(format!("{name}: {msg}")).into()
-    };
+fn resolve(cfg: Config) -> Result<Resolved, Bad> {
     let e = &cfg.env;
+    let context = OrderContext::parse(&e.context).map_err(|er| Bad::from_env("env", er))?;
     let sp = ScenarioParams {
         n_agents: e.agents,
         beta: e.beta,
         min_landmark_separation: e.min_landmark_separation,
         episode_len: e.episode_len,
-        context: OrderContext::parse(&e.context).map_err(|er| bad(&er, "env"))?,
+        context,
         goal_direction: e.goal_direction,
     };
-    sp.validate().map_err(|er| bad(&er, "env"))?;
+    sp.validate().map_err(|er| Bad::from_env("env", er))?;
     let n = e.agents;
     let default = Split::default_for(n);
     let split = Split {
         train: cfg.tasks.train.clone().unwrap_or(default.train),
         test: cfg.tasks.test.clone().unwrap_or(default.test),
     };
-    split.validate(n).map_err(|er| bad(&er, "tasks"))?;
+    split.validate(n).map_err(|er| Bad::from_env("tasks", er))?;
     let task_idx = cfg.tasks.task.unwrap_or(*split.test.first().unwrap_or(&0));
-    let task = Task::from_index(n, task_idx).map_err(|er| bad(&er, "tasks"))?;
-    cfg.maddpg.validate().map_err(|er| bad(&er, ""))?;
+    let task = Task::from_index(n, task_idx).map_err(|er| Bad::from_env("tasks", er))?;
+    cfg.maddpg.validate().map_err(Bad::from_maddpg)?;
     let prior = cfg.maddpg.actor_prior;
     if matches!(prior, chrono_maddpg::ActorPrior::Scripted | chrono_maddpg::ActorPrior::ScriptedExact)
         && sp.context == OrderContext::None
     {
-        return Err(Usage(format!(
-            "{name}: maddpg.actor-prior = \"{}\": holds agents back at the order context's wait distance, so it needs env.context = \"inferred\" or \"oracle\" (env.context is \"none\")",
-            prior.name()
-        ))
-        .into());
+        return Err(Bad::Conflict {
+            key: "maddpg.actor-prior".into(),
+            message: format!(
+                "maddpg.actor-prior = \"{}\": holds agents back at the order context's wait distance, so it needs env.context = \"inferred\" or \"oracle\" (env.context is \"none\")",
+                prior.name()
+            ),
+        });
     }
-    cfg.schedule.validate().map_err(|er| bad(&er, ""))?;
-    cfg.train.validate().map_err(|er| bad(&er, ""))?;
-    cfg.eval.validate().map_err(|er| bad(&er, ""))?;
+    cfg.schedule.validate().map_err(Bad::from_meta)?;
+    cfg.train.validate().map_err(Bad::from_meta)?;
+    cfg.eval.validate().map_err(Bad::from_meta)?;
     // `[pretrain]` only matters to pre-training runs (a 2-agent single-task run has one training
     // task, fewer than the default 3 per epoch).
     if cfg.run.kind != Kind::Maddpg {
-        cfg.pretrain.validate(split.train.len()).map_err(|er| bad(&er, ""))?;
+        cfg.pretrain.validate(split.train.len()).map_err(Bad::from_meta)?;
     }
-    cfg.finetune.validate().map_err(|er| bad(&er, ""))?;
+    cfg.finetune.validate().map_err(Bad::from_meta)?;
     let planner = cfg.planner.config();
-    planner.validate().map_err(|er| bad(&er, "planner"))?;
+    planner.validate().map_err(|er| Bad::from_env("planner", er))?;
     Ok(Resolved { env: EnvConfig { scenario: sp, ..Default::default() }, split, task, planner, cfg })
 }
 
@@ -413,8 +537,8 @@ fn resolve(name: &str, cfg: Config) -> Result<Resolved> {
 mod tests {
     use super::*;
 
-    fn parse(name: &str, text: &str, sets: &[String]) -> Result<Resolved> {
-        parse_with_flags(name, text, sets, &[])
+    fn parse(name: &str, text: &str, sets: &[String]) -> Result<Resolved, ConfigError> {
+        super::parse(name, text, sets, &[])
     }
 
     fn err(text: &str) -> String {
@@ -489,8 +613,8 @@ mod tests {
     fn an_error_in_an_override_names_the_override_not_the_file() {
         let e = parse("x.toml", "", &["env.beta=-1".into()]).unwrap_err().to_string();
         assert_eq!(e, "--set env.beta=-1: must be a finite number >= 0");
-        let flags = [("--episodes 0".to_string(), "train.episodes=0".to_string())];
-        let e = parse_with_flags("x.toml", "", &[], &flags).unwrap_err().to_string();
+        let flags = [Flag::new("--episodes 0", &["train.episodes"], |c| c.train.episodes = 0)];
+        let e = super::parse("x.toml", "", &[], &flags).unwrap_err().to_string();
         assert_eq!(e, "--episodes 0: must be at least 1");
         // The file's own bad value still names the file.
         let e = parse("x.toml", "[env]\nbeta = -1.0\n", &["env.agents=3".into()]).unwrap_err().to_string();

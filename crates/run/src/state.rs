@@ -22,21 +22,22 @@ use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use anyhow::{anyhow, bail, Context, Result};
+use crate::error::{Context, Error, Result};
+use crate::fault;
 use chrono_maddpg::{Maddpg, MaddpgConfig, ReplayBuffer};
 use chrono_meta::{Base, GateProgress, GateState, Learner, RngPos, Rngs, Schedule, Slot, TrainState};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 /// The folder of a run's states.
-pub const DIR: &str = "state";
+pub const DIR: &str = crate::dir::STATES;
 /// States kept (older ones are removed once a newer one is whole).
 pub const KEEP: usize = 3;
 /// `format` of `state.toml`.
 pub const FORMAT: &str = "chrono-state/1";
 const MANIFEST: &str = "state.toml";
 /// The run's config file, and its pinned copy inside every state.
-const CONFIG: &str = "config.toml";
+use crate::dir::CONFIG;
 const REPLAY_MAGIC: &[u8; 8] = b"CHRRPL01";
 
 /// What a state belongs to, besides the learners.
@@ -153,7 +154,7 @@ fn stream_of(r: &ChaCha8Rng) -> Stream {
 }
 
 fn rng_of(s: &Stream, what: &str) -> Result<ChaCha8Rng> {
-    let bad = || anyhow!("{what}: bad stream position {s:?}");
+    let bad = || fault!("{what}: bad stream position {s:?}");
     if s.seed.len() != 64 {
         return Err(bad());
     }
@@ -195,7 +196,7 @@ fn write_replay(path: &Path, rb: &ReplayBuffer) -> Result<(u64, u64)> {
 }
 
 fn read_replay(path: &Path, bytes: &[u8]) -> Result<ReplayBuffer> {
-    let bad = |why: &str| anyhow!("{}: {why}", path.display());
+    let bad = |why: &str| fault!("{}: {why}", path.display());
     if bytes.len() < 48 || &bytes[..8] != REPLAY_MAGIC {
         return Err(bad("not a chrono replay buffer (CHRRPL01)"));
     }
@@ -269,21 +270,21 @@ fn check_pinned(run_dir: &Path, pinned: &[u8], state_dir: &Path) -> Result<()> {
         return Ok(());
     }
     let parse = |b: &[u8], what: &Path| -> Result<toml::Table> {
-        let text = std::str::from_utf8(b).map_err(|_| anyhow!("{}: not UTF-8", what.display()))?;
+        let text = std::str::from_utf8(b).map_err(|_| fault!("{}: not UTF-8", what.display()))?;
         text.parse::<toml::Table>()
-            .map_err(|e| crate::usage::Usage(format!("{}: {}", what.display(), e.message().trim())).into())
+            .map_err(|e| Error::Usage(format!("{}: {}", what.display(), e.message().trim())))
     };
     let diff = config_diff(&parse(pinned, state_dir)?, &parse(&now, &cfg)?);
     if diff.is_empty() {
         return Ok(());
     }
-    Err(crate::usage::Usage(format!(
+    Err(Error::Usage(format!(
         "--resume {}: config.toml was changed after the run started: {}; put it back as it was (the state {} pins it), or start a new run",
         run_dir.display(),
         diff.join(", "),
         state_dir.display()
     ))
-    .into())
+    )
 }
 
 /// The states of `run_dir`, newest first: (units done, folder).
@@ -309,7 +310,7 @@ pub fn save(run_dir: &Path, state: &TrainState, header: &Header) -> Result<PathB
     std::fs::create_dir_all(&states).with_context(|| format!("{}: cannot create", states.display()))?;
     let name = format!("state-{:010}", state.done);
     // Removed on every error path (a full disk, a failed fsync): nothing half-written stays.
-    let guard = chrono_files::TempPath::dir_in(&states, &name).map_err(|e| anyhow!("{e}"))?;
+    let guard = chrono_files::TempPath::dir_in(&states, &name).map_err(|e| fault!("{e}"))?;
     let tmp = guard.path().to_path_buf();
     let mut files = Vec::new();
     let mut sum_of = |file: &str, (bytes, h): (u64, u64)| {
@@ -369,7 +370,7 @@ pub fn save(run_dir: &Path, state: &TrainState, header: &Header) -> Result<PathB
         // A state of the same unit (a resumed run saving again where it started): replace it.
         std::fs::remove_dir_all(&dst).with_context(|| format!("{}: cannot replace", dst.display()))?;
     }
-    guard.persist(&dst).map_err(|e| anyhow!("{e}"))?;
+    guard.persist(&dst).map_err(|e| fault!("{e}"))?;
     for (_, old) in list(run_dir).into_iter().skip(KEEP) {
         let _ = std::fs::remove_dir_all(old);
     }
@@ -396,19 +397,19 @@ pub struct Spec<'a> {
 pub fn load(dir: &Path, spec: &Spec<'_>) -> Result<(TrainState, Header)> {
     let mp = dir.join(MANIFEST);
     let text = std::fs::read_to_string(&mp).with_context(|| format!("{}: cannot read", mp.display()))?;
-    let m: Manifest = toml::from_str(&text).map_err(|e| anyhow!("{}: {}", mp.display(), e.message().trim()))?;
+    let m: Manifest = toml::from_str(&text).map_err(|e| fault!("{}: {}", mp.display(), e.message().trim()))?;
     if m.format != FORMAT {
-        bail!("{}: format {:?}, expected {FORMAT:?}", mp.display(), m.format);
+        return Err(fault!("{}: format {:?}, expected {FORMAT:?}", mp.display(), m.format));
     }
     if m.header.command != spec.command || m.header.kind != spec.kind {
-        bail!(
+        return Err(fault!(
             "{}: a state of `chrono {}` ({}), this run is `chrono {}` ({})",
             mp.display(),
             m.header.command,
             m.header.kind,
             spec.command,
             spec.kind
-        );
+        ));
     }
     // Every file whole and unchanged before anything is parsed.
     let mut data = std::collections::BTreeMap::new();
@@ -419,14 +420,14 @@ pub fn load(dir: &Path, spec: &Spec<'_>) -> Result<(TrainState, Header)> {
         h.update(&bytes);
         let h = h.finish();
         if bytes.len() as u64 != f.bytes || format!("{h:016x}") != f.hash {
-            bail!(
+            return Err(fault!(
                 "{}: {} bytes with hash {:016x}, the state recorded {} bytes with hash {} (truncated or corrupt)",
                 p.display(),
                 bytes.len(),
                 h,
                 f.bytes,
                 f.hash
-            );
+            ));
         }
         data.insert(f.name.clone(), (p, bytes));
     }
@@ -434,7 +435,7 @@ pub fn load(dir: &Path, spec: &Spec<'_>) -> Result<(TrainState, Header)> {
     if let (Some((_, pinned)), Some(run_dir)) = (data.get(CONFIG), dir.parent().and_then(Path::parent)) {
         check_pinned(run_dir, pinned, dir)?;
     }
-    let file = |name: &str| data.get(name).ok_or_else(|| anyhow!("{}: lists no file {name}", mp.display()));
+    let file = |name: &str| data.get(name).ok_or_else(|| fault!("{}: lists no file {name}", mp.display()));
     let maddpg = |name: &str| -> Result<Maddpg> {
         let (p, _) = file(name)?;
         Ok(Maddpg::load(spec.maddpg, p, spec.n_agents, spec.obs_dim)?)
@@ -484,14 +485,14 @@ pub fn load_newest(run_dir: &Path, spec: &Spec<'_>) -> Result<Option<(TrainState
         match load(dir, spec) {
             Ok((s, h)) => return Ok(Some((s, h, dir.clone()))),
             // A changed config is the same for every state: say so, do not fall back.
-            Err(e) if e.is::<crate::usage::Usage>() => return Err(e),
+            Err(e) if e.is_usage() => return Err(e),
             Err(e) => {
                 eprintln!("warning: cannot load {}: {e:#}; trying the previous state", dir.display());
                 reasons.push(format!("{e:#}"));
             }
         }
     }
-    bail!("{}: no loadable state ({} tried; the newest: {})", run_dir.join(DIR).display(), states.len(), reasons[0])
+    return Err(fault!("{}: no loadable state ({} tried; the newest: {})", run_dir.join(DIR).display(), states.len(), reasons[0]))
 }
 
 /// Remove every state of a finished run (its checkpoint is written: a state is only for

@@ -3,10 +3,10 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Result;
 use serde::{Deserialize, Serialize};
 
-use crate::usage::Usage;
+use crate::dir::CHECKPOINT;
+use crate::error::{Error, Result, Usage};
 
 /// `[experiment]` of `configs/paper.toml`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -84,9 +84,9 @@ pub fn load(path: &Path) -> Result<ExperimentConfig> {
 pub fn validate(c: &ExperimentConfig, name: &str) -> Result<()> {
     let finetune: Vec<String> = c.set.iter().chain(&c.finetune_set).cloned().collect();
     for (m, cfg) in [("experiment.meta", &c.meta), ("experiment.dr", &c.dr)] {
-        let what = |e: anyhow::Error| Usage(format!("{name}: {m} = {}: {e:#}", cfg.display()));
-        let pre = crate::config::load(cfg, &c.set).map_err(what)?;
-        crate::config::load(cfg, &finetune).map_err(what)?.for_finetuning();
+        let what = |e: crate::config::ConfigError| Error::Usage(format!("{name}: {m} = {}: {e}", cfg.display()));
+        let pre = crate::config::load(cfg, &c.set, &[]).map_err(what)?;
+        crate::config::load(cfg, &finetune, &[]).map_err(what)?.for_finetuning();
         let n = pre.env.scenario.n_agents;
         for &t in &c.test_tasks {
             if let Err(e) = chrono_env::Task::from_index(n, t) {
@@ -112,7 +112,7 @@ pub struct Run {
 
 /// A run is finished when its checkpoint exists (written last, atomically).
 pub fn is_done(out: &Path, run: &Run) -> bool {
-    out.join(&run.id).join(crate::cmd_train::CHECKPOINT).is_file()
+    out.join(&run.id).join(CHECKPOINT).is_file()
 }
 
 /// The whole plan, in dependency order (pre-trainings before their fine-tunings). With
@@ -130,7 +130,7 @@ pub fn plan(c: &ExperimentConfig, out: &Path, pretrained: Option<&Path>) -> Vec<
         for (m, cfg) in [("meta", &c.meta), ("dr", &c.dr)] {
             let id = format!("pretrain/{m}/s{seed}");
             if let Some(dir) = pretrained {
-                pre.push((m, dir.join(&id).join(crate::cmd_train::CHECKPOINT), None));
+                pre.push((m, dir.join(&id).join(CHECKPOINT), None));
                 continue;
             }
             let mut args = vec!["train".into(), "--config".into(), cfg.display().to_string()];
@@ -138,7 +138,7 @@ pub fn plan(c: &ExperimentConfig, out: &Path, pretrained: Option<&Path>) -> Vec<
             // The experiment runs jobs in parallel itself: one thread per run.
             args.extend(["--set".into(), "pretrain.threads=1".into()]);
             args.extend(sets(&[]));
-            pre.push((m, out.join(&id).join(crate::cmd_train::CHECKPOINT), Some(runs.len())));
+            pre.push((m, out.join(&id).join(CHECKPOINT), Some(runs.len())));
             runs.push(Run { id, args, deps: vec![], group: seed });
         }
         for &task in &c.test_tasks {

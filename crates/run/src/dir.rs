@@ -1,0 +1,181 @@
+//! Run directories: `runs/<name>__s<seed>__<UTC time>/` with the resolved config, the exact
+//! command line, the chrono version and git commit, and the run's outputs. Every file name of
+//! a run directory is here, once.
+
+use std::path::{Path, PathBuf};
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use crate::error::{write_output, Context, Result, Usage};
+use crate::lock::RunLock;
+
+/// Default parent of run directories.
+pub const RUNS: &str = "runs";
+/// The run's resolved config (every default filled in), written before anything else.
+pub const CONFIG: &str = "config.toml";
+/// The command line, the chrono version and the git commit that made the run.
+pub const COMMAND: &str = "command.txt";
+/// The reference policies' returns on a run's evaluation episodes, beside its CSV.
+pub const REFERENCES: &str = "references.csv";
+/// The learning curve of a training or pre-training run.
+pub const TRAIN_CSV: &str = "train.csv";
+/// The final checkpoint: written last, so its presence means the run is finished.
+pub const CHECKPOINT: &str = "checkpoint.safetensors";
+/// The folder of the saved training states (`--resume`), removed when the run finishes.
+pub const STATES: &str = "state";
+
+/// The learning curve of a fine-tuning run on `task`.
+pub fn finetune_csv(task: usize) -> String {
+    format!("eval-task{task}.csv")
+}
+
+/// What a run directory holds, told by its learning curve's file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunKind {
+    /// `chrono train`: `train.csv`.
+    Training,
+    /// `chrono eval --task T`: `eval-task<T>.csv`.
+    FineTuning {
+        /// The task fine-tuned on.
+        task: usize,
+    },
+}
+
+impl RunKind {
+    /// The kind of the run in `dir`, `None` if it has no learning curve (yet).
+    pub fn of(dir: &Path) -> Option<RunKind> {
+        if dir.join(TRAIN_CSV).is_file() {
+            return Some(RunKind::Training);
+        }
+        std::fs::read_dir(dir).ok()?.flatten().find_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let task = name.strip_prefix("eval-task")?.strip_suffix(".csv")?.parse().ok()?;
+            Some(RunKind::FineTuning { task })
+        })
+    }
+
+    /// The learning curve's file name.
+    pub fn curve(&self) -> String {
+        match self {
+            RunKind::Training => TRAIN_CSV.to_string(),
+            RunKind::FineTuning { task } => finetune_csv(*task),
+        }
+    }
+}
+
+/// `YYYYmmddTHHMMSSZ` for a UNIX time (civil-from-days, H. Hinnant's algorithm).
+pub fn utc_stamp(secs: u64) -> String {
+    let days = (secs / 86_400) as i64;
+    let rem = secs % 86_400;
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}{m:02}{d:02}T{:02}{:02}{:02}Z", rem / 3600, rem % 3600 / 60, rem % 60)
+}
+
+/// A seed for runs that do not name one (recorded in the run's config, so the run can be repeated).
+pub fn fresh_seed() -> u64 {
+    let t = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0);
+    // splitmix64 of time and pid
+    let mut z = t ^ ((std::process::id() as u64) << 32);
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    (z ^ (z >> 31)) % 1_000_000_000
+}
+
+/// A run directory this process writes: its path, and its lock ([`RunLock`]) for as long as
+/// the value lives.
+#[derive(Debug)]
+pub struct RunDir {
+    path: PathBuf,
+    _lock: RunLock,
+}
+
+impl std::ops::Deref for RunDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.path
+    }
+}
+
+/// Create and claim the run directory: `out` if given (it must not hold a run yet), else a new
+/// one under `runs/`. The lock is taken before anything is written and the "holds a run" check
+/// is made under it, so of two commands racing for one directory exactly one writes and the
+/// other changes nothing. Writes `config.toml` and `command.txt` into it.
+pub fn create(out: Option<&Path>, name: &str, seed: u64, config_toml: &str) -> Result<RunDir> {
+    let dir = match out {
+        Some(d) => d.to_path_buf(),
+        None => {
+            let now = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+            Path::new(RUNS).join(format!("{name}__s{seed}__{}", utc_stamp(now)))
+        }
+    };
+    if std::fs::metadata(&dir).is_ok_and(|m| !m.is_dir()) {
+        return Err(Usage(format!("--out {}: is a file, not a directory; name a new directory", dir.display())).into());
+    }
+    std::fs::create_dir_all(&dir).with_context(|| format!("--out {}: cannot create", dir.display()))?;
+    let lock = RunLock::acquire(&dir, "--out")?;
+    if dir.join(CONFIG).exists() {
+        return Err(Usage(format!("--out {}: already holds a run; choose another directory", dir.display())).into());
+    }
+    let command: Vec<String> = std::env::args().collect();
+    let info = format!(
+        "command = {:?}\nversion = {:?}\ngit-commit = {:?}\n",
+        command.join(" "),
+        env!("CARGO_PKG_VERSION"),
+        env!("CHRONO_GIT_COMMIT")
+    );
+    write_output(&dir.join(COMMAND), info.as_bytes(), "run directory")?;
+    write_output(&dir.join(CONFIG), config_toml.as_bytes(), "run directory")?;
+    Ok(RunDir { path: dir, _lock: lock })
+}
+
+/// Claim the run in `dir` to continue it (`--resume DIR`): its lock, before anything is read
+/// or written, then the temp files a killed writer left (the lock says no writer is left).
+pub fn claim(dir: &Path) -> Result<RunLock> {
+    if !dir.is_dir() {
+        return Err(Usage(format!("--resume {}: no such directory", dir.display())).into());
+    }
+    let lock = RunLock::acquire(dir, "--resume")?;
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        if chrono_files::is_temp_name(&e.file_name().to_string_lossy()) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+    Ok(lock)
+}
+
+/// The resolved config of the run in `dir` (`--resume DIR`), or a usage error when `dir` holds no run.
+pub fn run_config(dir: &Path) -> Result<PathBuf> {
+    let cfg = dir.join(CONFIG);
+    if !cfg.is_file() {
+        return Err(Usage(format!("--resume {}: not a run directory (no config.toml)", dir.display())).into());
+    }
+    Ok(cfg)
+}
+
+/// True (after saying so) when the run in `dir` finished: its final checkpoint exists.
+pub fn finished(dir: &Path) -> bool {
+    let done = dir.join(CHECKPOINT).is_file();
+    if done {
+        println!("{}: the run is finished ({} exists); nothing to resume", dir.display(), CHECKPOINT);
+    }
+    done
+}
+
+#[cfg(test)]
+mod tests {
+        #[test]
+    fn utc_stamps() {
+        assert_eq!(super::utc_stamp(0), "19700101T000000Z");
+        // date -u -d @1797148800 +%Y%m%dT%H%M%SZ
+        assert_eq!(super::utc_stamp(1_797_148_800), "20261213T080000Z");
+        assert_eq!(super::utc_stamp(951_782_400 + 3661), "20000229T010101Z");
+    }
+}

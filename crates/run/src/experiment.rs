@@ -1,0 +1,296 @@
+//! Running an experiment's plan: the configs it runs from (copied into the experiment directory
+//! the first time), the pre-training it may borrow from another experiment, and its runs as
+//! `chrono` subprocesses on a small job pool, each resumed if it was stopped with a saved state.
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::{Arc, Mutex};
+
+use crate::children::Children;
+use crate::dir::{CHECKPOINT, CONFIG, STATES};
+use crate::error::{write_output, Context, Error, Result};
+use crate::lock::RunLock;
+use crate::plan::{self, ExperimentConfig, Run};
+use crate::signals;
+
+/// The experiment file written next to its results, so `chrono report` knows the table columns.
+pub const EXPERIMENT_FILE: &str = "experiment.toml";
+
+/// Copy the META and DR configs into `OUT/configs/` the first time, and run from the copies, so
+/// that editing `configs/*.toml` while an experiment runs (or before it is resumed) cannot change
+/// its later runs. A copy that differs from the current file is kept, with a warning. With
+/// `create = false` (`--plan`) nothing is written; existing copies are still used.
+pub fn snapshot_configs(cfg: &mut ExperimentConfig, out: &Path, create: bool) -> Result<()> {
+    let dir = out.join("configs");
+    if create {
+        std::fs::create_dir_all(&dir).with_context(|| format!("--out {}: cannot create", dir.display()))?;
+    }
+    for (name, path) in [("meta.toml", &mut cfg.meta), ("dr.toml", &mut cfg.dr)] {
+        let copy = dir.join(name);
+        if !create && !copy.is_file() {
+            continue;
+        }
+        let current = std::fs::read(&*path).with_context(|| format!("{}: read", path.display()))?;
+        match std::fs::read(&copy) {
+            Ok(kept) if kept != current => eprintln!(
+                "note: {} differs from {}; this experiment keeps using its copy",
+                path.display(),
+                copy.display()
+            ),
+            Ok(_) => {}
+            Err(_) if create => write_output(&copy, &current, "experiment directory")?,
+            Err(_) => {}
+        }
+        *path = copy;
+    }
+    Ok(())
+}
+
+/// The contents of [`EXPERIMENT_FILE`].
+#[derive(serde::Serialize, serde::Deserialize)]
+pub struct ExperimentOut {
+    /// The experiment as it ran.
+    pub experiment: ExperimentConfig,
+    /// `--pretrained DIR`, when the pre-training came from another experiment.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pretrained: Option<String>,
+}
+
+/// Every META and DR pre-training the plan's seeds need is finished in `dir`.
+pub fn check_pretrained(cfg: &ExperimentConfig, dir: &Path) -> Result<()> {
+    for seed in cfg.base_seed..cfg.base_seed + cfg.seeds {
+        for m in ["meta", "dr"] {
+            let ck = dir.join("pretrain").join(m).join(format!("s{seed}")).join(CHECKPOINT);
+            if !ck.is_file() {
+                return Err(Error::Usage(format!(
+                    "--pretrained {}: {} is missing (that experiment has not finished pre-training seed {seed})",
+                    dir.display(),
+                    ck.display()
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `OUT/pretrain` -> `DIR/pretrain` (absolute), so the report finds the pre-training curves.
+/// With `create = false`, only check that it can be made (or is there already).
+pub fn link_pretrained(dir: &Path, out: &Path, create: bool) -> Result<()> {
+    let target =
+        std::fs::canonicalize(dir.join("pretrain")).with_context(|| format!("--pretrained {}", dir.display()))?;
+    let link = out.join("pretrain");
+    match std::fs::read_link(&link) {
+        Ok(t) if t == target => Ok(()),
+        Ok(t) => Err(Error::Usage(format!("{}: links to {}, not {}", link.display(), t.display(), target.display()))),
+        Err(_) if link.exists() => Err(Error::Usage(format!(
+            "--pretrained {}: {} already holds this experiment's own pre-training",
+            dir.display(),
+            link.display()
+        ))),
+        Err(_) if !create => Ok(()),
+        Err(_) => {
+            #[cfg(unix)]
+            std::os::unix::fs::symlink(&target, &link).with_context(|| format!("link {}", link.display()))?;
+            Ok(())
+        }
+    }
+}
+
+/// How the runs of a plan ended.
+pub enum Ran {
+    /// Every run to do ran; these failed (id with why, and the log).
+    Finished {
+        /// The failed runs.
+        failed: Vec<(String, PathBuf)>,
+    },
+    /// Stopped by this signal, forwarded to the running runs, which saved their states.
+    Stopped(i32),
+}
+
+/// How one run of the plan ended.
+enum Outcome {
+    /// Its checkpoint is written.
+    Done,
+    /// Stopped by the forwarded signal, its state saved: a re-run resumes it.
+    Stopped,
+    /// Failed; the message says why, the log has the run's own output.
+    Failed(String, PathBuf),
+}
+
+/// Run the `todo` plan indices on `jobs` workers, each run a `chrono` subprocess whose output goes
+/// to `OUT/logs/<id>.log`. A run starts when its dependencies are done. A SIGINT or SIGTERM to
+/// the experiment is forwarded to the running runs ([`Children`]); no new run starts, and once
+/// every running one has saved and exited, so does the experiment, with 130 or 143. Returns the
+/// failed runs.
+pub fn run_all(plan: &[Run], todo: &[usize], out: &Path, jobs: usize) -> Result<Ran> {
+    if todo.is_empty() {
+        return Ok(Ran::Finished { failed: vec![] });
+    }
+    let exe = std::env::current_exe().context("locate the chrono binary")?;
+    let bar = crate::driver::bar(todo.len() as u64, "runs");
+    struct State {
+        queue: VecDeque<usize>,
+        running: usize,
+        failed: Vec<(String, PathBuf)>,
+        stopped: usize,
+        blocked: bool,
+    }
+    let state = Arc::new((
+        Mutex::new(State {
+            queue: todo.iter().copied().collect(),
+            running: 0,
+            failed: vec![],
+            stopped: 0,
+            blocked: false,
+        }),
+        std::sync::Condvar::new(),
+    ));
+    let children = Children::default();
+    std::thread::scope(|scope| {
+        let mut workers = Vec::new();
+        for _ in 0..jobs.min(todo.len()) {
+            let state = Arc::clone(&state);
+            let (exe, bar, children) = (&exe, &bar, &children);
+            workers.push(scope.spawn(move || loop {
+                let (lock, cv) = &*state;
+                let mut st = lock.lock().expect("experiment state");
+                // The first queued run whose dependencies are all finished.
+                let next = loop {
+                    if children.stopping().is_some() {
+                        break None;
+                    }
+                    let ready =
+                        st.queue.iter().position(|&k| plan[k].deps.iter().all(|&d| plan::is_done(out, &plan[d])));
+                    match ready {
+                        Some(pos) => break st.queue.remove(pos),
+                        None if st.queue.is_empty() => break None,
+                        None if st.running == 0 => {
+                            // Waiting on a run that failed (or belongs to another shard).
+                            st.blocked = true;
+                            break None;
+                        }
+                        None => st = cv.wait(st).expect("experiment state"),
+                    }
+                };
+                let Some(k) = next else {
+                    cv.notify_all();
+                    return;
+                };
+                st.running += 1;
+                drop(st);
+                let r = &plan[k];
+                bar.set_message(r.id.clone());
+                let result = run_one(exe, r, out, children);
+                let mut st = lock.lock().expect("experiment state");
+                st.running -= 1;
+                match result {
+                    Outcome::Done => bar.inc(1),
+                    Outcome::Stopped => st.stopped += 1,
+                    Outcome::Failed(why, log) => {
+                        st.failed.push((format!("{} ({why})", r.id), log));
+                        bar.inc(1);
+                    }
+                }
+                cv.notify_all();
+            }));
+        }
+        // Forward a stop to the children, and wake workers waiting for a dependency.
+        while workers.iter().any(|w| !w.is_finished()) {
+            if let (Some(sig), None) = (signals::received(), children.stopping()) {
+                eprintln!("{} received: stopping the running runs (each saves its state)", signals::name(sig));
+                children.stop_all(sig);
+                state.1.notify_all();
+            }
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+    });
+    bar.finish_and_clear();
+    let st = state.0.lock().expect("experiment state");
+    if let Some(sig) = children.stopping() {
+        eprintln!(
+            "stopped by {}: {} run(s) stopped with their state saved, {} not started; run the same command again to continue",
+            signals::name(sig),
+            st.stopped,
+            st.queue.len()
+        );
+        for (id, log) in &st.failed {
+            eprintln!("  failed: {id} (log: {})", log.display());
+        }
+        return Ok(Ran::Stopped(sig));
+    }
+    let mut failed = st.failed.clone();
+    if st.blocked {
+        for &k in &st.queue {
+            failed.push((format!("{} (not started: a dependency did not finish)", plan[k].id), out.join("logs")));
+        }
+    }
+    Ok(Ran::Finished { failed })
+}
+
+/// One run as a subprocess. A run that was interrupted after saving a training state (a kill,
+/// Ctrl-C, a preempted shard) is continued with `--resume`; anything else left over is removed
+/// and the run starts again. A run directory another process holds (its lock) is not touched.
+fn run_one(exe: &Path, r: &Run, out: &Path, children: &Children) -> Outcome {
+    let dir = out.join(&r.id);
+    let log = out.join("logs").join(format!("{}.log", r.id.replace('/', "__")));
+    let _ = std::fs::create_dir_all(log.parent().unwrap_or(out));
+    let _ = std::fs::create_dir_all(dir.parent().unwrap_or(out));
+    let failed = |why: String| Outcome::Failed(why, log.clone());
+    let spawn = |args: &[String]| -> Outcome {
+        let Ok(file) = std::fs::OpenOptions::new().create(true).append(true).open(&log) else {
+            return failed(format!("cannot open {}", log.display()));
+        };
+        let Ok(err) = file.try_clone() else { return failed(format!("cannot open {}", log.display())) };
+        let mut cmd = Command::new(exe);
+        cmd.args(args)
+            .env("RAYON_NUM_THREADS", "1")
+            .env("CANDLE_NUM_THREADS", "1")
+            .stdin(Stdio::null())
+            .stdout(file)
+            .stderr(err);
+        Children::configure(&mut cmd);
+        let mut child = match children.spawn(&mut cmd) {
+            Ok(c) => c,
+            Err(e) => return failed(format!("cannot start {}: {e}", exe.display())),
+        };
+        let status = child.wait();
+        children.ended(child.id());
+        match status.map(|s| s.code()) {
+            Ok(Some(0)) => Outcome::Done,
+            Ok(Some(c)) if c == signals::exit_code(signals::SIGINT) || c == signals::exit_code(signals::SIGTERM) => {
+                Outcome::Stopped
+            }
+            Ok(Some(c)) => failed(format!("exit code {c}")),
+            Ok(None) => failed("killed by a signal".into()),
+            Err(e) => failed(format!("wait: {e}")),
+        }
+    };
+    // Whether another process writes the run now (a run of an experiment still going, or a
+    // `chrono train` by hand): then it is neither resumed nor removed.
+    let busy = |dir: &Path| -> Option<String> {
+        if !dir.is_dir() {
+            return None;
+        }
+        RunLock::acquire(dir, "run").err().map(|e| e.to_string())
+    };
+    if let Some(why) = busy(&dir) {
+        return failed(why);
+    }
+    if dir.join(STATES).is_dir() && dir.join(CONFIG).is_file() {
+        let resume = vec![r.args[0].clone(), "--resume".to_string(), dir.display().to_string()];
+        match spawn(&resume) {
+            Outcome::Failed(..) if children.stopping().is_none() => {}
+            done_or_stopped => return done_or_stopped,
+        }
+    }
+    if children.stopping().is_some() {
+        return Outcome::Stopped;
+    }
+    if dir.exists() {
+        if let Some(why) = busy(&dir) {
+            return failed(why);
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    spawn(&r.args)
+}

@@ -1,0 +1,29 @@
+//! chrono-run: the lifecycle of a run. A run directory ([`dir`]) claimed by its lock
+//! ([`lock`]), its resolved config ([`config`]), its learning curve ([`csv_log`], in the schema
+//! `chrono report` reads), its reference runs ([`references`]) and the policies they name
+//! ([`policies`]), its saved states ([`state`]), and the one driver ([`driver`]) that runs a
+//! protocol to its end, to a signal ([`signals`]) or to a numeric fault, for training
+//! ([`training`]) and fine-tuning ([`finetuning`]) alike; and above runs, the experiment
+//! ([`plan`]: the protocol's runs, shards of a cluster array) and its child processes
+//! ([`children`]). The binary keeps clap, loading the config and exit codes.
+pub mod children;
+pub mod config;
+pub mod csv_log;
+pub mod dir;
+pub mod driver;
+pub mod error;
+pub mod experiment;
+pub mod finetuning;
+pub mod lock;
+pub mod orders;
+pub mod plan;
+pub mod policies;
+pub mod references;
+pub mod report;
+pub mod signals;
+pub mod state;
+pub mod trace;
+pub mod training;
+
+pub use config::{ConfigError, Flag, Resolved};
+pub use error::{Error, Result, Usage};

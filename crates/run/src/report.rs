@@ -1,0 +1,172 @@
+//! The report of an experiment directory: its tables and figures, from its run CSVs (merging
+//! what the shards of a distributed experiment wrote into the same folder).
+use std::path::{Path, PathBuf};
+
+use chrono_report::{
+    aggregate, read_curves, read_references, render_tables, Curve, MethodRuns, PlotSpec, ReferenceRow, Series,
+    TableSpec, TaskRuns, XAxis,
+};
+
+use crate::dir::{finetune_csv, CHECKPOINT, REFERENCES, TRAIN_CSV};
+use crate::error::{write_output, Context, Error, Result};
+use crate::experiment::{ExperimentOut, EXPERIMENT_FILE};
+
+/// Runs named in a "not finished" message before it says "and N more".
+const MISSING_SHOWN: usize = 8;
+
+/// The tables of an experiment (Markdown).
+pub const TABLES: &str = "tables.md";
+
+/// Seeds of `dir/<method>/[task<T>/]s<seed>/<file>` in seed order.
+fn seed_csvs(dir: &Path, file: &str) -> Result<Vec<PathBuf>> {
+    let mut seeds: Vec<(u64, PathBuf)> = Vec::new();
+    let Ok(entries) = std::fs::read_dir(dir) else { return Ok(vec![]) };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        if let Some(s) = name.strip_prefix('s').and_then(|s| s.parse().ok()) {
+            let p = e.path().join(file);
+            if p.is_file() && e.path().join(CHECKPOINT).is_file() {
+                seeds.push((s, p));
+            }
+        }
+    }
+    seeds.sort();
+    Ok(seeds.into_iter().map(|(_, p)| p).collect())
+}
+
+/// `dir/<stem>.svg` and `dir/<stem>.png`, each recorded with `put`.
+fn plot_both(series: &[Series], spec: &PlotSpec, dir: &Path, stem: &str, put: &mut impl FnMut(&str)) -> Result<()> {
+    for ext in ["svg", "png"] {
+        let f = format!("{stem}.{ext}");
+        chrono_report::plot_curves(series, spec, dir.join(&f))?;
+        put(&f);
+    }
+    Ok(())
+}
+
+const METHODS: [(&str, &str); 3] = [("meta", "META"), ("dr", "DR"), ("random", "RANDOM")];
+
+/// Colour of the scripted controller's line in the figures (grey, the palette's 8th).
+const SCRIPTED_GREY: (u8, u8, u8) = chrono_report::plot::PALETTE[7];
+/// Colour of the planner's line, the ceiling (black: above every method's colour).
+const PLANNER_BLACK: (u8, u8, u8) = (0, 0, 0);
+
+/// The scripted controller and the planner on the same evaluation episodes, as flat lines over
+/// the x range of `first`: the honest reference and the ceiling a curve is read against (the
+/// tables give all references).
+fn reference_lines(references: &[ReferenceRow], first: Option<&Series>) -> Vec<Series> {
+    let Some(first) = first else { return vec![] };
+    let (x0, x1) = (first.x[0], first.x[first.x.len() - 1]);
+    [("scripted", SCRIPTED_GREY), ("planner", PLANNER_BLACK)]
+        .into_iter()
+        .filter_map(|(policy, color)| {
+            let r = references.iter().find(|r| r.policy == policy)?;
+            Some(Series {
+                label: r.display_name().to_string(),
+                x: vec![x0, x1],
+                mean: vec![r.mean, r.mean],
+                ci95: None,
+                color: Some(color),
+            })
+        })
+        .collect()
+}
+
+/// Write `tables.md`, `fig5-pretraining.{svg,png}` and `fig6-task<T>.{svg,png}` into `dir`.
+/// Unless `partial`, every run of the plan must be finished: otherwise an error lists the
+/// missing ones (a shard that has not run, or has not finished), and nothing is written.
+pub fn report(dir: &Path, partial: bool) -> Result<Vec<String>> {
+    let exp_path = dir.join(EXPERIMENT_FILE);
+    let text = std::fs::read_to_string(&exp_path)
+        .map_err(|_| Error::Usage(format!("{}: no {EXPERIMENT_FILE}: not an experiment directory", dir.display())))?;
+    let exp: ExperimentOut = toml::from_str(&text).with_context(|| format!("{}", exp_path.display()))?;
+    let cfg = exp.experiment;
+    let plan = crate::plan::plan(&cfg, dir, exp.pretrained.as_deref().map(Path::new));
+    let missing: Vec<&str> =
+        plan.iter().filter(|r| !crate::plan::is_done(dir, r)).map(|r| r.id.as_str()).collect();
+    if !missing.is_empty() {
+        let mut list = missing.iter().take(MISSING_SHOWN).copied().collect::<Vec<_>>().join(", ");
+        if missing.len() > MISSING_SHOWN {
+            list.push_str(&format!(" and {} more", missing.len() - MISSING_SHOWN));
+        }
+        let what = format!("{}: {} of {} runs are not finished: {list}", dir.display(), missing.len(), plan.len());
+        if !partial {
+            return Err(crate::fault!("{what}; run the missing shards (or chrono report --partial for what is there)"));
+        }
+        eprintln!("warning: {what}; reporting the finished ones (--partial)");
+    }
+    let mut written = Vec::new();
+    let mut put = |name: &str| written.push(dir.join(name).display().to_string());
+
+    // Figure 5: pre-training curves.
+    let mut series = Vec::new();
+    let mut references = Vec::new();
+    for (m, label) in &METHODS[..2] {
+        let paths = seed_csvs(&dir.join("pretrain").join(m), TRAIN_CSV)?;
+        if paths.is_empty() {
+            continue;
+        }
+        let r = paths[0].with_file_name(REFERENCES);
+        if references.is_empty() && r.is_file() {
+            references = read_references(&r)?;
+        }
+        let band = aggregate(&read_curves(&paths)?)?;
+        series.push(Series::from_band(format!("{label} ({} seeds)", paths.len()), &band, XAxis::First));
+    }
+    let lines = reference_lines(&references, series.first());
+    series.extend(lines);
+    if !series.is_empty() {
+        let spec = PlotSpec::pre_training(format!("{}: pre-training (training tasks)", cfg.name));
+        plot_both(&series, &spec, dir, "fig5-pretraining", &mut put)?;
+    }
+
+    // Figure 6 and Tables 1-2: fine-tuning per test task.
+    let mut tasks = Vec::new();
+    for &t in &cfg.test_tasks {
+        let mut methods = Vec::new();
+        let mut references = Vec::new();
+        for (m, label) in METHODS {
+            let file = finetune_csv(t);
+            let paths = seed_csvs(&dir.join("finetune").join(m).join(format!("task{t}")), &file)?;
+            if paths.is_empty() {
+                continue;
+            }
+            if references.is_empty() {
+                let r = paths[0].with_file_name(REFERENCES);
+                if r.is_file() {
+                    references = read_references(&r)?;
+                }
+            }
+            let seeds: Vec<Curve> = read_curves(&paths)?;
+            methods.push(MethodRuns { method: label.to_string(), seeds });
+        }
+        if methods.is_empty() {
+            continue;
+        }
+        let mut series = methods
+            .iter()
+            .map(|m| {
+                Ok(Series::from_band(
+                    format!("{} ({} seeds)", m.method, m.seeds.len()),
+                    &aggregate(&m.seeds)?,
+                    XAxis::EnvSteps,
+                ))
+            })
+            .collect::<chrono_report::Result<Vec<Series>>>()?;
+        let lines = reference_lines(&references, series.first());
+        series.extend(lines);
+        let spec = PlotSpec::fine_tuning(format!("{}: fine-tuning on task {t}", cfg.name));
+        plot_both(&series, &spec, dir, &format!("fig6-task{t}"), &mut put)?;
+        tasks.push(TaskRuns { task: t, methods, references });
+    }
+    if tasks.is_empty() {
+        return Err(Error::Usage(format!("{}: no finished fine-tuning runs to report", dir.display())));
+    }
+    // The paper's Tables 1-2 are for beta = 1: show them only beside a beta = 1 protocol.
+    let beta_1 = crate::config::load(&cfg.meta, &cfg.set, &[])?.cfg.env.beta == 1.0;
+    let spec = TableSpec { steps: cfg.table_steps.clone(), with_paper: beta_1, ..Default::default() };
+    let md = render_tables(&tasks, &spec)?;
+    write_output(&dir.join(TABLES), md.as_bytes(), "experiment directory")?;
+    put(TABLES);
+    Ok(written)
+}
