@@ -155,7 +155,7 @@ mod tests {
         let a = RunLock::acquire(&d, "--out").unwrap();
         // flock locks belong to the open file: a second open in this process is refused too.
         let e = RunLock::acquire(&d, "--out").unwrap_err();
-        assert!(e.is::<Usage>());
+        assert!(e.is_usage());
         let msg = e.to_string();
         assert!(msg.contains(&format!("in use by PID {}", std::process::id())), "{msg}");
         drop(a);

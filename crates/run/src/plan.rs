@@ -470,7 +470,7 @@ mod shipped_configs {
             let text = std::fs::read_to_string(path).unwrap();
             let table: toml::Table = text.parse().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             if !table.contains_key("experiment") {
-                let r = config::load(path, &[]).unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
+                let r = config::load(path, &[], &[]).unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
                 r.for_finetuning();
                 continue;
             }
