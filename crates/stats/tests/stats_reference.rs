@@ -4,7 +4,7 @@
 //! tests/reference/stats_reference.py (its docstring has the command to regenerate them). The
 //! bootstrap cannot match numpy's RNG, so its properties are tested instead (bootstrap_* below).
 
-use chrono_report::stats::*;
+use chrono_stats::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -49,8 +49,8 @@ fn t_quantile_matches_scipy_ppf() {
 }
 
 #[test]
-fn t975_df4_is_the_table_value() {
-    // The number every 5-seed cell of the tables uses.
+fn t_quantile_975_df4_is_scipys() {
+    // The number every 5-seed cell of the report's tables uses.
     close(student_t_quantile(0.975, 4.0).unwrap(), 2.7764451051977987, 1e-14, 0.0, "t.ppf(0.975, 4)");
 }
 
@@ -84,11 +84,11 @@ fn ln_gamma_matches_scipy_gammaln() {
 fn mean_std_ci_match_numpy() {
     for f in cases("summary") {
         let (xs, want) = (&f[0], &f[1]);
-        let s = summarize(xs).unwrap();
+        let s = summarize(xs, Quantile::Exact).unwrap();
         let what = format!("summary of {xs:?}");
         close(s.mean, want[0], 1e-13, 0.0, &what);
         close(s.std, want[1], 1e-12, 0.0, &what);
-        close(s.ci95.unwrap(), want[2], 1e-11, 0.0, &what);
+        close(s.ci95, want[2], 1e-11, 0.0, &what);
         close(t_ci95(xs).unwrap(), want[2], 1e-11, 0.0, &what);
     }
 }
