@@ -61,6 +61,12 @@ impl PolicyName {
     }
 }
 
+impl std::fmt::Display for PolicyName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.name())
+    }
+}
+
 /// What the planner is built with: its budget, and the order it plans for (`None`: the order
 /// the world scores; another order is the planner planning for the wrong order).
 #[derive(Debug, Clone, Copy, Default)]
