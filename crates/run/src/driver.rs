@@ -108,15 +108,6 @@ pub enum Ending {
     },
 }
 
-/// The network a finished run leaves as its checkpoint: theta for pre-training, the learner
-/// for single-task training and fine-tuning.
-fn result_network(state: &TrainState) -> &chrono_maddpg::Maddpg {
-    match &state.theta {
-        Some(theta) => theta,
-        None => &state.slots[0].learner.maddpg,
-    }
-}
-
 /// Drive `job` from `state` (a fresh one, or the one saved in `saved` that a resumed run
 /// loaded), writing rows to `csv`.
 pub fn run(job: &Job<'_>, mut state: TrainState, csv: CsvLog, saved: Option<(u64, PathBuf)>) -> Result<Ending> {
@@ -141,7 +132,8 @@ pub fn run(job: &Job<'_>, mut state: TrainState, csv: CsvLog, saved: Option<(u64
     let steps0 = state.env_steps();
     match drive(&mut rep, &mut state, &load, job.protocol)? {
         Drove::Finished(last) => {
-            result_network(&state).save(job.dir.join(CHECKPOINT))?;
+            // Theta for pre-training, the learner for single-task training and fine-tuning.
+            state.trained().save(job.dir.join(CHECKPOINT))?;
             state::remove_all(job.dir)?;
             let secs = start.elapsed().as_secs_f64();
             Ok(Ending::Finished { last, secs, env_steps: state.env_steps() - steps0 })
