@@ -197,7 +197,12 @@ fn bad_context_values_are_named() {
     let o = chrono(&w, &["train", "--config", "meta.toml", "--seed", "1"]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("env.context = \"infered\": must be one of none, inferred, oracle"), "{err}");
+    assert!(
+        err.contains(
+            "unknown variant `infered`, expected one of `none`, `inferred`, `oracle` (did you mean `inferred`?)"
+        ),
+        "{err}"
+    );
     let o = chrono(&w, &["rollout", "--task", "0", "--seed", "1", "--context", "x", "--out", "t.csv"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--context"));

@@ -133,4 +133,3 @@ pub fn run(a: Args) -> Result<()> {
     }
     Ok(())
 }
-

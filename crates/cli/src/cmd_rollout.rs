@@ -103,9 +103,9 @@ impl PlannerArgs {
     }
 }
 
-/// `--policy NAME`, typed.
-pub fn parse_policy(s: &str) -> Result<PolicyName, String> {
-    s.parse().map_err(|e: chrono_run::Error| e.to_string())
+/// `--policy NAME`, typed (a path is checked when the policy is built).
+pub fn parse_policy(s: &str) -> Result<PolicyName, std::convert::Infallible> {
+    s.parse()
 }
 
 /// Build a world for `--agents`, `--beta`, `--task`, naming the flag at fault.

@@ -92,7 +92,9 @@ fn main() -> ExitCode {
 
 /// Whether the user can fix `e` by changing the input (exit code 2).
 fn is_usage(e: &anyhow::Error) -> bool {
-    e.is::<Usage>() || e.downcast_ref::<chrono_run::Error>().is_some_and(chrono_run::Error::is_usage)
+    e.is::<Usage>()
+        || e.is::<chrono_run::ConfigError>()
+        || e.downcast_ref::<chrono_run::Error>().is_some_and(chrono_run::Error::is_usage)
 }
 
 /// Print how to continue a stopped run and exit with the signal's code (130, 143).

@@ -8,7 +8,6 @@ use chrono_maddpg::MaddpgConfig;
 use chrono_meta::{EvalConfig, FinetuneConfig, PretrainConfig, Schedule, TrainConfig};
 use serde::{Deserialize, Serialize};
 
-
 /// What `chrono train` trains.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -63,15 +62,15 @@ pub struct EnvSection {
     /// upper bound). Default "none"; not written when "none", so a run file of the paper's
     /// observation does not mention it.
     #[serde(skip_serializing_if = "is_none_context")]
-    pub context: String,
+    pub context: OrderContext,
     /// Append the direction to the agent's own landmark, sharp at the landmark, so an actor
     /// can come to rest on it precisely. Default false; not written when false.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub goal_direction: bool,
 }
 
-fn is_none_context(c: &str) -> bool {
-    c == "none"
+fn is_none_context(c: &OrderContext) -> bool {
+    *c == OrderContext::None
 }
 
 impl Default for EnvSection {
@@ -82,7 +81,7 @@ impl Default for EnvSection {
             beta: s.beta,
             min_landmark_separation: s.min_landmark_separation,
             episode_len: s.episode_len,
-            context: s.context.name().to_string(),
+            context: s.context,
             goal_direction: s.goal_direction,
         }
     }
@@ -274,7 +273,8 @@ pub fn load(path: &Path, sets: &[String], flags: &[Flag]) -> Result<Resolved, Co
 /// Parse a config text (`name` in errors), apply `sets` and `flags`, validate.
 pub fn parse(name: &str, text: &str, sets: &[String], flags: &[Flag]) -> Result<Resolved, ConfigError> {
     let schema = |origin: String, message: String| ConfigError::Schema { origin, message };
-    let at_line = |e: &toml::de::Error| e.span().map(|s| format!("{name}:{}", line_of(text, s.start))).unwrap_or(name.into());
+    let at_line =
+        |e: &toml::de::Error| e.span().map(|s| format!("{name}:{}", line_of(text, s.start))).unwrap_or(name.into());
     let mut table: toml::Table =
         text.parse().map_err(|e: toml::de::Error| schema(at_line(&e), e.message().trim().to_string()))?;
     // The file alone first, so an error in it names its line.
@@ -292,7 +292,8 @@ pub fn parse(name: &str, text: &str, sets: &[String], flags: &[Flag]) -> Result<
         }
         origins.push((set_key(s), origin));
     }
-    let mut cfg = Config::deserialize(toml::Value::Table(table)).map_err(|e| schema(name.into(), explain(e.message())))?;
+    let mut cfg =
+        Config::deserialize(toml::Value::Table(table)).map_err(|e| schema(name.into(), explain(e.message())))?;
     for f in flags {
         (f.set)(&mut cfg);
         origins.extend(f.keys.iter().map(|k| (k.to_string(), f.origin.clone())));
@@ -321,7 +322,9 @@ impl Bad {
         };
         let origin = origins.iter().rev().find(|(k, _)| *k == key).map(|(_, o)| o.clone());
         match (self, origin) {
-            (Bad::Value { key, why, .. }, Some(origin)) => ConfigError::Override { origin, key, why: explain_value(&why) },
+            (Bad::Value { key, why, .. }, Some(origin)) => {
+                ConfigError::Override { origin, key, why: explain_value(&why) }
+            }
             (Bad::Conflict { key, message }, Some(origin)) => {
                 let why = message.split_once(": ").map_or(message.as_str(), |(_, why)| why).to_string();
                 ConfigError::Override { origin, key, why }
@@ -487,7 +490,7 @@ impl Resolved {
 
 fn resolve(cfg: Config) -> Result<Resolved, Bad> {
     let e = &cfg.env;
-    let context = OrderContext::parse(&e.context).map_err(|er| Bad::from_env("env", er))?;
+    let context = e.context;
     let sp = ScenarioParams {
         n_agents: e.agents,
         beta: e.beta,
@@ -627,7 +630,10 @@ mod tests {
         let e = err("env = 3\n");
         assert!(e.ends_with("expected a table of keys"), "{e}");
         let e = parse("x.toml", "", &["env.context=orcale".into()]).unwrap_err().to_string();
-        assert_eq!(e, "--set env.context=orcale: must be one of none, inferred, oracle (did you mean \"oracle\"?)");
+        assert_eq!(
+            e,
+            "--set env.context=orcale: unknown variant `orcale`, expected one of `none`, `inferred`, `oracle` (did you mean `oracle`?)"
+        );
     }
 
     #[test]

@@ -105,5 +105,4 @@ mod tests {
         assert_eq!(CsvLog::resume(&p, "a,b", 0).unwrap().rows(), 0);
         assert_eq!(std::fs::read_to_string(&p).unwrap(), "a,b\n");
     }
-
 }

@@ -171,7 +171,7 @@ pub fn finished(dir: &Path) -> bool {
 
 #[cfg(test)]
 mod tests {
-        #[test]
+    #[test]
     fn utc_stamps() {
         assert_eq!(super::utc_stamp(0), "19700101T000000Z");
         // date -u -d @1797148800 +%Y%m%dT%H%M%SZ

@@ -138,9 +138,7 @@ pub fn run(job: &Job<'_>, mut state: TrainState, csv: CsvLog, saved: Option<(u64
             let secs = start.elapsed().as_secs_f64();
             Ok(Ending::Finished { last, secs, env_steps: state.env_steps() - steps0 })
         }
-        Drove::Stopped(signal) => {
-            Ok(Ending::Stopped { signal, done: state.done, saved: rep.saved.map(|(_, d)| d) })
-        }
+        Drove::Stopped(signal) => Ok(Ending::Stopped { signal, done: state.done, saved: rep.saved.map(|(_, d)| d) }),
     }
 }
 

@@ -47,7 +47,10 @@ impl Start {
         if p.is_dir() {
             let hint = p.join(CHECKPOINT);
             let hint = if hint.is_file() { format!(": pass {}", hint.display()) } else { String::new() };
-            return Err(Error::Usage(format!("--checkpoint {}: is a directory, not a checkpoint file{hint}", p.display())));
+            return Err(Error::Usage(format!(
+                "--checkpoint {}: is a directory, not a checkpoint file{hint}",
+                p.display()
+            )));
         }
         if !p.is_file() {
             return Err(Error::Usage(format!("--checkpoint {}: no such file", p.display())));
@@ -143,10 +146,10 @@ pub fn start(r: &Resolved, from: &Start, out: Option<&Path>, stop_after: Option<
                 if d != env.obs_dim() {
                     return Err(Error::Usage(format!(
                         "--checkpoint {}: its actors read {d} floats per agent, the config's observation has {} \
-                         (env.context = {:?}, env.goal-direction = {}): use the config the checkpoint was trained with",
+                         (env.context = \"{}\", env.goal-direction = {}): use the config the checkpoint was trained with",
                         p.display(),
                         env.obs_dim(),
-                        r.cfg.env.context,
+                        r.cfg.env.context.name(),
                         r.cfg.env.goal_direction
                     )));
                 }

@@ -65,7 +65,8 @@ impl OrdersStudy {
         let (n, eval, planner, wrong) = (self.agents, &self.eval, &self.planner, &self.wrong);
         // The inferred context: the order-free controller reads it; the others ignore it.
         let sp = ScenarioParams { n_agents: n, beta: self.beta, context: OrderContext::Inferred, ..Default::default() };
-        let mut env: Env = EnvConfig { scenario: sp, ..Default::default() }.init(Task::from_index(n, self.tasks[0])?)?;
+        let mut env: Env =
+            EnvConfig { scenario: sp, ..Default::default() }.init(Task::from_index(n, self.tasks[0])?)?;
         let (mut plan_s, mut plan_steps, mut plan_episodes) = (0.0, 0u64, 0usize);
         let mut rows = Vec::new();
         for &t in &self.tasks {
@@ -146,7 +147,10 @@ impl OrdersStudy {
                 Some((avg, each)) => {
                     let worst = each.iter().map(|e| e.1).fold(f64::INFINITY, f64::min);
                     let best = each.iter().map(|e| e.1).fold(f64::NEG_INFINITY, f64::max);
-                    (format!("{} ({worst:.2}, {best:.2})", pm(&summarize(avg))), pm(&summarize(&minus(&r.planner, avg))))
+                    (
+                        format!("{} ({worst:.2}, {best:.2})", pm(&summarize(avg))),
+                        pm(&summarize(&minus(&r.planner, avg))),
+                    )
                 }
                 None => ("—".into(), "—".into()),
             };

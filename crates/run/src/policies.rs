@@ -4,7 +4,9 @@
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
-use chrono_env::{Env, OrderContext, PlannerConfig, Policy, RandomPolicy, ScenarioParams, ScriptedPolicy, Task, ZeroPolicy};
+use chrono_env::{
+    Env, OrderContext, PlannerConfig, Policy, RandomPolicy, ScenarioParams, ScriptedPolicy, Task, ZeroPolicy,
+};
 
 use crate::error::{checkpoint_error, Error, Result};
 
@@ -29,20 +31,17 @@ pub enum PolicyName {
 pub const NAMES: [&str; 5] = ["zero", "random", "scripted", "scripted-inferred", "planner"];
 
 impl FromStr for PolicyName {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self> {
+    type Err = std::convert::Infallible;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
         Ok(match s {
             "zero" => PolicyName::Zero,
             "random" => PolicyName::Random,
             "scripted" => PolicyName::Scripted,
             "scripted-inferred" => PolicyName::ScriptedInferred,
             "planner" => PolicyName::Planner,
-            path if Path::new(path).is_file() => PolicyName::Checkpoint(PathBuf::from(path)),
-            other => {
-                return Err(Error::Usage(format!(
-                    "--policy {other}: must be random, zero, scripted, scripted-inferred, planner or a checkpoint file (none found at that path)"
-                )))
-            }
+            // A path: checked when the policy is built, so a command can be parsed before the
+            // checkpoint it names exists.
+            path => PolicyName::Checkpoint(PathBuf::from(path)),
         })
     }
 }
@@ -105,6 +104,12 @@ impl PolicyName {
 
 /// The noiseless actors of the checkpoint at `path`, checked against `env`.
 fn checkpoint_actors(path: &Path, env: &Env) -> Result<chrono_maddpg::ActorSnapshot> {
+    if !path.is_file() {
+        return Err(Error::Usage(format!(
+            "--policy {}: must be random, zero, scripted, scripted-inferred, planner or a checkpoint file (none found at that path)",
+            path.display()
+        )));
+    }
     let task = *env.task();
     let context = env.config().scenario.context;
     let shown = path.display();
@@ -116,8 +121,9 @@ fn checkpoint_actors(path: &Path, env: &Env) -> Result<chrono_maddpg::ActorSnaps
         )));
     }
     if d != env.obs_dim() {
-        let with =
-            |context, goal_direction| ScenarioParams { n_agents: n, context, goal_direction, ..Default::default() }.obs_dim();
+        let with = |context, goal_direction| {
+            ScenarioParams { n_agents: n, context, goal_direction, ..Default::default() }.obs_dim()
+        };
         let fits = [
             (OrderContext::None, false, "--context none"),
             (OrderContext::Inferred, false, "--context inferred or oracle"),
@@ -148,7 +154,8 @@ mod tests {
         for name in NAMES {
             assert_eq!(name.parse::<PolicyName>().unwrap().name(), name);
         }
-        let e = "scriptd".parse::<PolicyName>().unwrap_err();
+        let env = chrono_env::EnvConfig::default().init(chrono_env::Task::from_index(3, 4).unwrap()).unwrap();
+        let e = "scriptd".parse::<PolicyName>().unwrap().build(&env, &PlannerChoice::default()).err().unwrap();
         assert!(e.is_usage() && e.to_string().starts_with("--policy scriptd: must be random"), "{e}");
     }
 }

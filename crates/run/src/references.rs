@@ -13,7 +13,13 @@ use crate::policies::{PlannerChoice, PolicyName};
 /// Evaluate the reference policies with `planner`'s budget on `tasks` (each policy task by
 /// task, the summaries pooled) and write `dir/references.csv`. Returns the line printed to
 /// say what they scored.
-pub fn write(dir: &Path, env: &mut Env, tasks: &[Task], eval: &EvalConfig, planner: &chrono_env::PlannerConfig) -> Result<String> {
+pub fn write(
+    dir: &Path,
+    env: &mut Env,
+    tasks: &[Task],
+    eval: &EvalConfig,
+    planner: &chrono_env::PlannerConfig,
+) -> Result<String> {
     let keep = *env.task();
     let mut text = format!("{}\n", chrono_report::REFERENCES_HEADER);
     let mut line = Vec::new();
@@ -34,7 +40,8 @@ pub fn write(dir: &Path, env: &mut Env, tasks: &[Task], eval: &EvalConfig, plann
             summaries.push(chrono_meta::evaluate(env, std::slice::from_ref(t), &mut p, eval)?);
         }
         // Pooled as if all the tasks' episodes were one sample.
-        let s = chrono_meta::stats::pool(&summaries, chrono_meta::stats::Quantile::Table).map_err(chrono_meta::Error::from)?;
+        let s = chrono_meta::stats::pool(&summaries, chrono_meta::stats::Quantile::Table)
+            .map_err(chrono_meta::Error::from)?;
         text.push_str(&format!("{},{:?},{:?},{:?},{}\n", name.name(), s.mean, s.ci95, s.std, s.n));
         line.push(format!("{} {:.2}", name.name(), s.mean));
     }

@@ -82,8 +82,7 @@ pub fn report(dir: &Path, partial: bool) -> Result<Vec<String>> {
     let exp: ExperimentOut = toml::from_str(&text).with_context(|| format!("{}", exp_path.display()))?;
     let cfg = exp.experiment;
     let plan = crate::plan::plan(&cfg, dir, exp.pretrained.as_deref().map(Path::new));
-    let missing: Vec<&str> =
-        plan.iter().filter(|r| !crate::plan::is_done(dir, r)).map(|r| r.id.as_str()).collect();
+    let missing: Vec<&str> = plan.iter().filter(|r| !crate::plan::is_done(dir, r)).map(|r| r.id.as_str()).collect();
     if !missing.is_empty() {
         let mut list = missing.iter().take(MISSING_SHOWN).copied().collect::<Vec<_>>().join(", ");
         if missing.len() > MISSING_SHOWN {

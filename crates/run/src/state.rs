@@ -166,8 +166,7 @@ fn check_pinned(run_dir: &Path, pinned: &[u8], state_dir: &Path) -> Result<()> {
     }
     let parse = |b: &[u8], what: &Path| -> Result<toml::Table> {
         let text = std::str::from_utf8(b).map_err(|_| fault!("{}: not UTF-8", what.display()))?;
-        text.parse::<toml::Table>()
-            .map_err(|e| Error::Usage(format!("{}: {}", what.display(), e.message().trim())))
+        text.parse::<toml::Table>().map_err(|e| Error::Usage(format!("{}: {}", what.display(), e.message().trim())))
     };
     let diff = config_diff(&parse(pinned, state_dir)?, &parse(&now, &cfg)?);
     if diff.is_empty() {
@@ -316,7 +315,12 @@ pub fn load_newest(run_dir: &Path, spec: &Spec<'_>) -> Result<Option<(TrainState
             }
         }
     }
-    return Err(fault!("{}: no loadable state ({} tried; the newest: {})", run_dir.join(DIR).display(), states.len(), reasons[0]))
+    return Err(fault!(
+        "{}: no loadable state ({} tried; the newest: {})",
+        run_dir.join(DIR).display(),
+        states.len(),
+        reasons[0]
+    ));
 }
 
 /// Remove every state of a finished run (its checkpoint is written: a state is only for

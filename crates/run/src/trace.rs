@@ -74,4 +74,3 @@ impl<W: Write, P> Observer<P> for Trace<W> {
         Flow::Continue
     }
 }
-

@@ -97,7 +97,9 @@ impl Parts {
             let (tasks, eval) = (&self.tasks, &r.cfg.eval);
             match r.cfg.run.kind {
                 Kind::Maddpg => chrono_meta::train_from(st, &mut env, tasks, tasks, &r.cfg.train, eval, rep),
-                Kind::Dr | Kind::Meta => chrono_meta::pretrain_from(method, st, &env, tasks, &r.cfg.pretrain, eval, rep),
+                Kind::Dr | Kind::Meta => {
+                    chrono_meta::pretrain_from(method, st, &env, tasks, &r.cfg.pretrain, eval, rep)
+                }
             }
         };
         let job = Job {
