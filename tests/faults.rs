@@ -455,7 +455,7 @@ fn messages_name_what_is_wrong_once_with_exit_2() {
     );
     fails(&["train", "--config", s(&cfg), "--episodes", "0"], "error: --episodes 0: must be at least 1");
     fails(&["train", "--config", s(&cfg), "--set", "env=3"], "`env` is a section of keys, not a value");
-    fails(&["train", "--config", s(&cfg), "--set", "env.context=orcale"], "(did you mean \"oracle\"?)");
+    fails(&["train", "--config", s(&cfg), "--set", "env.context=orcale"], "(did you mean `oracle`?)");
     fails(&["train", "--config", s(&cfg), "--set", "maddpg.actor-prior=pdd"], "(did you mean `pd`?)");
     let exp = d.join("exp.toml");
     std::fs::write(&exp, "[experiment]\nseds = 2\n").unwrap();
