@@ -5,11 +5,9 @@
 //! chrono's batched world, and cleanrl's `ppo_continuous_action.py` for the Gaussian actor;
 //! each field says which.
 
-use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{check, Result};
-use crate::learner::Mappo;
 
 /// What each agent's advantage is computed from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -150,13 +148,6 @@ impl MappoConfig {
         check((0.0..1.0).contains(&self.adam_beta1), "mappo.adam-beta1", self.adam_beta1, "must be in [0, 1)")?;
         check((0.0..1.0).contains(&self.adam_beta2), "mappo.adam-beta2", self.adam_beta2, "must be in [0, 1)")?;
         check(pos(self.adam_eps), "mappo.adam-eps", self.adam_eps, "must be finite and > 0")
-    }
-
-    /// Validate, then build a learner for `n_agents` agents with `obs_dim` observation floats
-    /// each, drawing every initial weight from `rng` (sorted parameter-name order).
-    pub fn init(&self, n_agents: usize, obs_dim: usize, rng: &mut ChaCha8Rng) -> Result<Mappo> {
-        self.validate()?;
-        Mappo::new(self.clone(), n_agents, obs_dim, rng)
     }
 
     /// The learning-rate factor for iteration `iteration` of `total`: `1 - iteration / total`

@@ -16,6 +16,16 @@ use crate::layout::{actor_in, ix, layout};
 use crate::losses::{gaussian_entropy, surrogate, value_loss};
 use crate::rollout::{Collector, Record, RolloutBuffer};
 
+// `MappoConfig::init` lives beside what it builds, so the config does not import the learner.
+impl MappoConfig {
+    /// Validate, then build a learner for `n_agents` agents with `obs_dim` observation floats
+    /// each, drawing every initial weight from `rng` (sorted parameter-name order).
+    pub fn init(&self, n_agents: usize, obs_dim: usize, rng: &mut ChaCha8Rng) -> Result<Mappo> {
+        self.validate()?;
+        Mappo::new(self.clone(), n_agents, obs_dim, rng)
+    }
+}
+
 /// What one iteration did and measured.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct IterStats {
