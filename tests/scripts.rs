@@ -1,7 +1,8 @@
 //! The scripts in `scripts/` against the real `chrono` binary and the layouts it writes today, so a
 //! change of a trace, a run directory or a flag cannot leave a script behind: the return split of
 //! `decompose_return.py`, the figures of `finetune_figure.sh` and `beta_figures.sh`, and the shard
-//! a Slurm array task of `slurm_array.sh` runs. A script whose interpreter (python3, bash) is
+//! a Slurm array task of `slurm_array.sh` runs, and `crate_imports.py`'s check that no crate's modules
+//! import each other in a circle. A script whose interpreter (python3, bash) is
 //! missing is skipped with a printed reason.
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -194,4 +195,15 @@ fn slurm_array_task_runs_one_seed_of_the_paper_protocol() {
     assert_eq!(ids.len(), 2 + 2 * 3, "META and DR pre-training, 3 methods x 2 test tasks: {plan}");
     assert!(ids.iter().all(|id| id.ends_with("/s2")), "{plan}");
     assert!(ids.contains(&"pretrain/meta/s2") && ids.contains(&"finetune/random/task5/s2"), "{plan}");
+}
+
+/// No crate has an import cycle among its own modules (each small type in the file of its
+/// concept): `crate_imports.py` over every crate exits 0.
+#[test]
+fn no_crate_has_an_import_cycle() {
+    if !have("python3", "no_crate_has_an_import_cycle") {
+        return;
+    }
+    let o = script("python3", "crate_imports.py", &[], &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
 }
