@@ -7,7 +7,7 @@ use chrono_env::{Split, Task};
 use chrono_meta::EvalConfig;
 use chrono_run::orders::OrdersStudy;
 
-use crate::cmd_rollout::PlannerArgs;
+use crate::args::PlannerArgs;
 use crate::usage::{arg_error, Usage};
 
 /// Arguments of `chrono orders`.

@@ -8,8 +8,9 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use chrono_render::{Episode, Style};
 
-use crate::cmd_rollout::{build_env, parse_policy, rollout_rngs, PlannerArgs};
+use crate::args::{parse_policy, PlannerArgs, WorldArgs};
 use crate::usage::Usage;
+use chrono_env::rollout::rollout_rngs;
 
 /// Arguments of `chrono render`.
 #[derive(clap::Args, Debug)]
@@ -29,18 +30,8 @@ pub struct Args {
     /// Seed of the episode reset and of the policy's random draws (as `chrono rollout --seed`).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Coefficient of the order penalty (>= 0).
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
-    beta: f64,
-    /// Number of agents (2..=8).
-    #[arg(long, default_value_t = 3)]
-    agents: usize,
-    /// What the observation says about the order: none, inferred or oracle (as the policy was trained).
-    #[arg(long, default_value = "none")]
-    context: String,
-    /// Append the direction to each agent's own landmark to its observation (as trained).
-    #[arg(long)]
-    goal_direction: bool,
+    #[command(flatten)]
+    world: WorldArgs,
     /// Width of the picture in pixels (160..=2000).
     #[arg(long, default_value_t = 480)]
     size: u32,
@@ -72,8 +63,8 @@ pub fn run(a: Args) -> Result<()> {
         let allowed = e.to_string().split_once(": ").map_or(String::new(), |(_, rest)| rest.to_string());
         return Err(Usage(format!("--size {}: {allowed}", a.size)).into());
     }
-    let mut env = build_env(a.agents, a.beta, &a.context, a.goal_direction, a.task)?;
-    let mut policy = a.policy.build(&env, &a.planner.choice(a.agents, a.planner_task)?)?;
+    let mut env = a.world.env(a.task)?;
+    let mut policy = a.policy.build(&env, &a.planner.choice(a.world.agents, a.planner_task)?)?;
     let (mut env_rng, mut policy_rng) = rollout_rngs(a.seed);
     let mut ep = Episode::record(&mut env, &mut policy, &mut env_rng, &mut policy_rng)
         .with_context(|| format!("task {} with the {} policy, seed {}", a.task, a.policy, a.seed))?;
@@ -90,7 +81,7 @@ pub fn run(a: Args) -> Result<()> {
         last.step,
         a.task,
         a.policy,
-        a.beta,
+        a.world.beta,
         a.seed,
         last.team_return,
         a.out.display()

@@ -10,6 +10,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod args;
 mod cmd_eval;
 mod cmd_experiment;
 mod cmd_orders;
