@@ -52,14 +52,6 @@ impl RunKind {
             Some(RunKind::FineTuning { task })
         })
     }
-
-    /// The learning curve's file name.
-    pub fn curve(&self) -> String {
-        match self {
-            RunKind::Training => TRAIN_CSV.to_string(),
-            RunKind::FineTuning { task } => finetune_csv(*task),
-        }
-    }
 }
 
 /// `YYYYmmddTHHMMSSZ` for a UNIX time (civil-from-days, H. Hinnant's algorithm).
