@@ -86,7 +86,14 @@ fn tiny_experiment_end_to_end_resume_and_shards() {
     assert_eq!(std::fs::read(a.join("configs/meta.toml")).unwrap(), std::fs::read(d.join("meta.toml")).unwrap());
     let plan =
         String::from_utf8(chrono(&["experiment", "--config", s(&cfg), "--plan", "--out", s(&a)]).stdout).unwrap();
-    assert!(plan.contains(&format!("--config {}", s(&a.join("configs/meta.toml")))), "{plan}");
+    // Each run reads one resolved config: every key, the experiment's overrides in it.
+    assert!(plan.contains(&format!("--config {}", s(&a.join("configs/meta-pretrain.toml")))), "{plan}");
+    assert!(plan.contains(&format!("--config {}", s(&a.join("configs/dr-finetune.toml")))), "{plan}");
+    assert!(!plan.contains("--set"), "{plan}");
+    let pre = std::fs::read_to_string(a.join("configs/meta-pretrain.toml")).unwrap();
+    assert!(pre.contains("epochs = 4") && pre.contains("threads = 1") && pre.contains("hidden = 8"), "{pre}");
+    let ft = std::fs::read_to_string(a.join("finetune/dr/task4/s2/config.toml")).unwrap();
+    assert!(ft.contains("hidden = 8") && ft.contains("eval-every = 2") && ft.contains("seed = 2"), "{ft}");
     let original = std::fs::read(d.join("meta.toml")).unwrap();
     std::fs::write(d.join("meta.toml"), "[env]\nbetta = 1\n").unwrap();
 
@@ -105,8 +112,12 @@ fn tiny_experiment_end_to_end_resume_and_shards() {
     assert!(err.contains("15 already finished, 1 to do"), "{err}");
     assert_eq!(tables_md(&a), tables, "same seed, same run, same table");
 
-    // A run interrupted after saving a state is resumed, not restarted, and ends the same.
+    // A run interrupted after saving a state is resumed, not restarted, and ends the same. The
+    // plan's commands read the configs any start of the experiment writes: here a shard with no
+    // runs (2 seeds in 3 shards).
     let c = d.join("interrupted");
+    let err = ok(chrono(&["experiment", "--config", s(&cfg), "--out", s(&c), "--shard", "2/3"]));
+    assert!(err.contains("0 runs") && c.join("configs/meta-pretrain.toml").is_file(), "{err}");
     let plan =
         String::from_utf8(chrono(&["experiment", "--config", s(&cfg), "--plan", "--out", s(&c)]).stdout).unwrap();
     let first: Vec<String> =
@@ -194,7 +205,10 @@ fn tiny_experiment_end_to_end_resume_and_shards() {
     let plan = String::from_utf8(plan.stdout).unwrap();
     assert_eq!(plan.lines().count(), 6, "{plan}");
     assert!(plan.lines().all(|l| l.contains("/task3/") && l.contains("--task 3")), "{plan}");
-    assert!(plan.lines().all(|l| l.ends_with("--set finetune.lr-decay=100")), "{plan}");
+    assert!(
+        plan.lines().all(|l| l.contains(&format!("--config {}/configs/", s(&v))) && !l.contains("--set")),
+        "{plan}"
+    );
     let o =
         chrono(&["experiment", "--config", s(&cfg), "--seeds", "3", "--out", s(&d.join("v3")), "--pretrained", s(&a)]);
     assert_eq!(o.status.code(), Some(2));
@@ -253,11 +267,16 @@ fn bad_overrides_are_refused_before_any_run() {
         assert!(err.contains(key), "{key}: {err}");
         assert!(!out.exists(), "{key}: the experiment directory was created");
     }
-    // A good --set reaches every run of the plan, pre-training and fine-tuning alike.
+    // A good --set plans: every run reads one of the five resolved configs (what reaches them is
+    // tested in chrono-run's plan module and end to end above); `--plan` writes none of them.
     let o = chrono(&["experiment", "--config", s(&tiny), "--set", "env.beta=2", "--plan", "--out", s(&out)]);
     let plan = String::from_utf8_lossy(&o.stdout).to_string();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(plan.lines().count() > 4 && plan.lines().all(|l| l.contains("--set env.beta=2")), "{plan}");
+    assert!(!out.exists(), "--plan wrote {}", out.display());
+    let configs: std::collections::BTreeSet<&str> =
+        plan.lines().filter_map(|l| l.split("--config ").nth(1)?.split(' ').next()).collect();
+    assert_eq!(configs.len(), 5, "{plan}");
+    assert!(configs.iter().all(|c| c.starts_with(s(&out.join("configs")))), "{plan}");
 }
 
 #[test]
@@ -277,7 +296,7 @@ fn shipped_experiment_plans() {
             "/nonexistent/p",
         ]);
         assert!(o.status.success(), "{b}: {}", String::from_utf8_lossy(&o.stderr));
-        assert!(String::from_utf8_lossy(&o.stdout).contains(&format!("env.beta={b}")));
+        assert!(String::from_utf8_lossy(&o.stdout).contains("/nonexistent/p/configs/meta-pretrain.toml"));
     }
     // Every shipped experiment file plans: the presets (configs/) and the variants (experiments/).
     let mut n = 0;
@@ -289,9 +308,6 @@ fn shipped_experiment_plans() {
                 assert!(o.status.success(), "{}: {}", p.display(), String::from_utf8_lossy(&o.stderr));
                 let plan = String::from_utf8_lossy(&o.stdout).to_string();
                 assert!(plan.lines().count() >= 30, "{}: {plan}", p.display());
-                if p.to_string_lossy().contains("plus") {
-                    assert!(plan.contains("--set finetune.reward=team"), "{}", p.display());
-                }
                 n += 1;
             }
         }

@@ -74,10 +74,10 @@ pub fn run(a: Args) -> Result<()> {
     // Everything that can refuse the command comes before anything is written: the configs the
     // runs will read (an existing experiment's own copies, else the originals) are validated.
     experiment::snapshot_configs(&mut cfg, &out, false)?;
-    plan::validate(&cfg, &a.config.display().to_string())?;
     if let Some(dir) = &a.pretrained {
         experiment::check_pretrained(&cfg, dir)?;
     }
+    let configs = plan::resolve(&cfg, &a.config.display().to_string(), a.pretrained.as_deref())?;
     let env = plan::ProcessEnv;
     let shard = plan::shard(a.shard.as_deref(), a.array.as_deref(), &env)?;
     let jobs = plan::jobs(a.jobs, &env)?;
@@ -88,6 +88,9 @@ pub fn run(a: Args) -> Result<()> {
         experiment::link_pretrained(dir, &out, false)?;
     }
     experiment::snapshot_configs(&mut cfg, &out, !a.plan)?;
+    if !a.plan {
+        experiment::write_configs(&configs, &out)?;
+    }
     let plan = plan::plan(&cfg, &out, a.pretrained.as_deref());
     let mine = plan::shard_indices(&plan, shard);
     if a.plan {

@@ -46,6 +46,19 @@ pub fn snapshot_configs(cfg: &mut ExperimentConfig, out: &Path, create: bool) ->
     Ok(())
 }
 
+/// Write the plan's resolved configs ([`plan::resolve`]) to `OUT/configs/`, each whole and
+/// atomically, so every run of the plan reads its config from a file it can be re-run from. They
+/// are written again on every start of the experiment: a run not yet started takes the
+/// experiment's overrides as they are now, as a run already started keeps its own config.toml.
+pub fn write_configs(configs: &[plan::RunConfig], out: &Path) -> Result<()> {
+    for rc in configs {
+        let text = toml::to_string(&rc.config).map_err(|e| crate::fault!("serialize {}: {e}", rc.file))?;
+        let head = format!("# resolved by chrono experiment: every key of the runs that read this file\n{text}");
+        write_output(&plan::config_path(out, &rc.file), head.as_bytes(), "experiment directory")?;
+    }
+    Ok(())
+}
+
 /// The contents of [`EXPERIMENT_FILE`].
 #[derive(serde::Serialize, serde::Deserialize)]
 pub struct ExperimentOut {

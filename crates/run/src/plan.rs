@@ -5,7 +5,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::dir::CHECKPOINT;
+use crate::config::{self, Config, ConfigError, Flag, Resolved};
+use crate::dir::{CHECKPOINT, CONFIG};
 use crate::error::{Error, Result, Usage};
 
 /// `[experiment]` of `configs/paper.toml`.
@@ -77,24 +78,109 @@ pub fn load(path: &Path) -> Result<ExperimentConfig> {
     Ok(c)
 }
 
-/// Resolve and validate every config the plan would run, before any run starts: the META and
-/// DR configs with `set` (pre-training) and with `set` + `finetune-set` (fine-tuning), and every
-/// test task against the agent count. A misspelled key or a task that does not exist fails here,
+/// The methods that pre-train, and the name of their config in `OUT/configs/`.
+pub const METHODS: [&str; 2] = ["meta", "dr"];
+
+/// A config one kind of the plan's runs reads, resolved when the experiment plans and written
+/// whole (every key, defaults filled in) to `OUT/configs/<file>`: the runs start from these
+/// files with `--config`, so nothing the experiment overrides reaches a run as text to be
+/// parsed again.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunConfig {
+    /// Its file name in `OUT/configs/`, e.g. `meta-pretrain.toml`.
+    pub file: String,
+    /// The typed config.
+    pub config: Config,
+}
+
+/// `OUT/configs/<file>`.
+pub fn config_path(out: &Path, file: &str) -> PathBuf {
+    out.join("configs").join(file)
+}
+
+fn pretrain_file(m: &str) -> String {
+    format!("{m}-pretrain.toml")
+}
+
+fn finetune_file(m: &str) -> String {
+    format!("{m}-finetune.toml")
+}
+
+const RANDOM_FILE: &str = "random-finetune.toml";
+
+/// Resolve and validate every config the plan runs, before any run starts, and return them:
+/// per method, its pre-training config (`experiment.meta` / `experiment.dr` with `set`, one
+/// thread per run) and its fine-tuning config (what the pre-training run's config becomes with
+/// `set` + `finetune-set`; with `pretrained`, that experiment's pre-training run config), and
+/// the RANDOM baseline's (`experiment.meta` with `set` + `finetune-set`). Every test task is
+/// checked against the agent count. A misspelled key or a task that does not exist fails here,
 /// naming the experiment file and the key, instead of after an hour of pre-training.
-pub fn validate(c: &ExperimentConfig, name: &str) -> Result<()> {
+pub fn resolve(c: &ExperimentConfig, name: &str, pretrained: Option<&Path>) -> Result<Vec<RunConfig>> {
     let finetune: Vec<String> = c.set.iter().chain(&c.finetune_set).cloned().collect();
-    for (m, cfg) in [("experiment.meta", &c.meta), ("experiment.dr", &c.dr)] {
-        let what = |e: crate::config::ConfigError| Error::Usage(format!("{name}: {m} = {}: {e}", cfg.display()));
-        let pre = crate::config::load(cfg, &c.set, &[]).map_err(what)?;
-        crate::config::load(cfg, &finetune, &[]).map_err(what)?.for_finetuning();
+    let mut out = Vec::new();
+    for (m, key, cfg) in [(METHODS[0], "experiment.meta", &c.meta), (METHODS[1], "experiment.dr", &c.dr)] {
+        let what = |e: ConfigError| Error::Usage(format!("{name}: {key} = {}: {e}", cfg.display()));
+        // The experiment runs jobs in parallel itself: one thread per run.
+        let threads =
+            Flag::new(format!("{name}: one thread per run"), &["pretrain.threads"], |c| c.pretrain.threads = 1);
+        let pre = config::load(cfg, &c.set, &[threads]).map_err(what)?;
         let n = pre.env.scenario.n_agents;
         for &t in &c.test_tasks {
             if let Err(e) = chrono_env::Task::from_index(n, t) {
                 return Err(Usage(format!("{name}: experiment.test-tasks: task {t}: {e}")).into());
             }
         }
+        let ft = match pretrained {
+            None => {
+                let text = toml::to_string(&pre.cfg).map_err(|e| crate::fault!("serialize {m}'s config: {e}"))?;
+                config::parse(&pretrain_file(m), &text, &c.finetune_set, &[]).map_err(what)?
+            }
+            Some(dir) => pretrained_config(c, dir, m, &finetune, name)?,
+        };
+        ft.clone().for_finetuning();
+        if pretrained.is_none() {
+            out.push(RunConfig { file: pretrain_file(m), config: pre.cfg });
+        }
+        out.push(RunConfig { file: finetune_file(m), config: ft.cfg });
     }
-    Ok(())
+    if c.random {
+        let what = |e: ConfigError| Error::Usage(format!("{name}: experiment.meta = {}: {e}", c.meta.display()));
+        let random = config::load(&c.meta, &finetune, &[]).map_err(what)?;
+        random.clone().for_finetuning();
+        out.push(RunConfig { file: RANDOM_FILE.into(), config: random.cfg });
+    }
+    Ok(out)
+}
+
+/// The fine-tuning config of method `m` over another experiment's pre-training: its first
+/// seed's run config with `sets`, checked to be every seed's (apart from the seed itself), as
+/// one file stands for them all.
+fn pretrained_config(c: &ExperimentConfig, dir: &Path, m: &str, sets: &[String], name: &str) -> Result<Resolved> {
+    let run = |seed: u64| dir.join("pretrain").join(m).join(format!("s{seed}")).join(CONFIG);
+    let load = |seed: u64| -> Result<Resolved> {
+        let p = run(seed);
+        if !p.is_file() {
+            return Err(Usage(format!("--pretrained {}: {} is missing", dir.display(), p.display())).into());
+        }
+        config::load(&p, sets, &[]).map_err(|e| Usage(format!("{name}: --pretrained {}: {e}", dir.display())).into())
+    };
+    let first = load(c.base_seed)?;
+    let unseeded = |mut cfg: Config| {
+        cfg.run.seed = None;
+        cfg
+    };
+    for seed in c.base_seed + 1..c.base_seed + c.seeds {
+        if unseeded(load(seed)?.cfg) != unseeded(first.cfg.clone()) {
+            return Err(Usage(format!(
+                "--pretrained {}: {} and {} differ in more than run.seed: the fine-tunings of one method share one config",
+                dir.display(),
+                run(c.base_seed).display(),
+                run(seed).display()
+            ))
+            .into());
+        }
+    }
+    Ok(first)
 }
 
 /// One run of the plan.
@@ -115,29 +201,26 @@ pub fn is_done(out: &Path, run: &Run) -> bool {
     out.join(&run.id).join(CHECKPOINT).is_file()
 }
 
-/// The whole plan, in dependency order (pre-trainings before their fine-tunings). With
-/// `pretrained` (another experiment's directory) there are no pre-training runs: the
-/// fine-tunings start from that directory's `pretrain/` checkpoints.
+/// The whole plan, in dependency order (pre-trainings before their fine-tunings). Each run
+/// reads its config from `OUT/configs/` ([`resolve`]); its seed, task, start and run directory
+/// are its flags. With `pretrained` (another experiment's directory) there are no pre-training
+/// runs: the fine-tunings start from that directory's `pretrain/` checkpoints.
 pub fn plan(c: &ExperimentConfig, out: &Path, pretrained: Option<&Path>) -> Vec<Run> {
     let mut runs = Vec::new();
-    let sets = |extra: &[String]| -> Vec<String> {
-        c.set.iter().chain(extra).flat_map(|s| ["--set".to_string(), s.clone()]).collect()
-    };
+    let config = |file: &str| ["--config".to_string(), config_path(out, file).display().to_string()];
     for seed in c.base_seed..c.base_seed + c.seeds {
         // Per method: the checkpoint its fine-tunings start from, and the plan index of the run
         // that writes it (none when it comes from `pretrained`).
         let mut pre: Vec<(&str, PathBuf, Option<usize>)> = Vec::new();
-        for (m, cfg) in [("meta", &c.meta), ("dr", &c.dr)] {
+        for m in METHODS {
             let id = format!("pretrain/{m}/s{seed}");
             if let Some(dir) = pretrained {
                 pre.push((m, dir.join(&id).join(CHECKPOINT), None));
                 continue;
             }
-            let mut args = vec!["train".into(), "--config".into(), cfg.display().to_string()];
+            let mut args = vec!["train".to_string()];
+            args.extend(config(&pretrain_file(m)));
             args.extend(["--seed".into(), seed.to_string(), "--out".into(), out.join(&id).display().to_string()]);
-            // The experiment runs jobs in parallel itself: one thread per run.
-            args.extend(["--set".into(), "pretrain.threads=1".into()]);
-            args.extend(sets(&[]));
             pre.push((m, out.join(&id).join(CHECKPOINT), Some(runs.len())));
             runs.push(Run { id, args, deps: vec![], group: seed });
         }
@@ -151,13 +234,14 @@ pub fn plan(c: &ExperimentConfig, out: &Path, pretrained: Option<&Path>) -> Vec<
                     Some((ck, dep)) => {
                         deps.extend(dep);
                         args.extend(["--checkpoint".into(), ck.display().to_string()]);
+                        args.extend(config(&finetune_file(m)));
                     }
                     None => {
-                        args.extend(["--init".into(), "random".into(), "--config".into(), c.meta.display().to_string()])
+                        args.extend(["--init".into(), "random".into()]);
+                        args.extend(config(RANDOM_FILE));
                     }
                 }
                 args.extend(["--seed".into(), seed.to_string(), "--out".into(), out.join(&id).display().to_string()]);
-                args.extend(sets(&c.finetune_set));
                 runs.push(Run { id, args, deps, group: seed });
             }
         }
@@ -476,9 +560,77 @@ mod shipped_configs {
             }
             experiments += 1;
             let c = load(path).unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
-            validate(&c, &path.display().to_string()).unwrap_or_else(|e| panic!("{e:#}"));
+            let configs = resolve(&c, &path.display().to_string(), None).unwrap_or_else(|e| panic!("{e:#}"));
+            assert_eq!(configs.len(), 4 + usize::from(c.random), "{}", path.display());
+            // An experiment-wide `env.beta` reaches every run, a fine-tuning `finetune.reward`
+            // every fine-tuning and no pre-training.
+            let beta = c.set.iter().find_map(|s| s.strip_prefix("env.beta=")).map(|b| b.parse::<f64>().unwrap());
+            let team = c.finetune_set.iter().any(|s| s == "finetune.reward=team");
+            for rc in &configs {
+                if let Some(b) = beta {
+                    assert_eq!(rc.config.env.beta, b, "{}: {}", path.display(), rc.file);
+                }
+                let finetuning = !rc.file.ends_with("-pretrain.toml");
+                assert_eq!(rc.config.pretrain.threads == 1, rc.file != RANDOM_FILE, "{}", rc.file);
+                if team && finetuning {
+                    assert_eq!(rc.config.finetune.reward, Some(chrono_meta::LearnReward::Team), "{}", rc.file);
+                }
+            }
             assert!(!plan(&c, Path::new("out"), None).is_empty(), "{}", path.display());
         }
         assert!(experiments >= 10, "{experiments} experiment files");
+    }
+
+    /// The resolved configs are what a run reads through the text path (the config file with
+    /// `--set KEY=VALUE`s): a pre-training from `experiment.meta` with `set` and one thread, a
+    /// fine-tuning from the pre-training run's config.toml with `set` and `finetune-set`, and
+    /// with `pretrained`, from that experiment's run config; a pre-training whose seeds differ in
+    /// anything but the seed is refused.
+    #[test]
+    fn resolved_configs_equal_the_text_overrides() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let c = load(&root.join("experiments/paper-beta3.0-plus.toml")).unwrap();
+        assert!(!c.set.is_empty() && !c.finetune_set.is_empty());
+        let got = resolve(&c, "plus", None).unwrap();
+        let file = |f: &str| got.iter().find(|r| r.file == f).unwrap().config.clone();
+        let mut sets = c.set.clone();
+        sets.push("pretrain.threads=1".into());
+        let pre = config::load(&c.dr, &sets, &[]).unwrap().cfg;
+        assert_eq!(file("dr-pretrain.toml"), pre);
+        let mut run = pre.clone();
+        run.run.seed = Some(7);
+        let both: Vec<String> = c.set.iter().chain(&c.finetune_set).cloned().collect();
+        let ft = config::parse("run", &toml::to_string(&run).unwrap(), &both, &[]).unwrap().cfg;
+        let mut mine = file("dr-finetune.toml");
+        mine.run.seed = Some(7);
+        assert_eq!(mine, ft);
+        assert_eq!(file(RANDOM_FILE), config::load(&c.meta, &both, &[]).unwrap().cfg);
+
+        let dir = std::env::temp_dir().join(format!("chrono-plan-pretrained-{}", std::process::id()));
+        for m in METHODS {
+            for seed in c.base_seed..c.base_seed + c.seeds {
+                let mut cfg = file(&pretrain_file(m));
+                cfg.run.seed = Some(seed);
+                let p = dir.join("pretrain").join(m).join(format!("s{seed}"));
+                std::fs::create_dir_all(&p).unwrap();
+                std::fs::write(p.join(CONFIG), toml::to_string(&cfg).unwrap()).unwrap();
+            }
+        }
+        let borrowed = resolve(&c, "plus", Some(&dir)).unwrap();
+        assert_eq!(borrowed.len(), 3, "no pre-training configs");
+        for rc in &borrowed {
+            let mut a = rc.config.clone();
+            a.run.seed = None;
+            let mut b = file(&rc.file);
+            b.run.seed = None;
+            assert_eq!(a, b, "{}", rc.file);
+        }
+        let odd = dir.join("pretrain/meta/s2").join(CONFIG);
+        let mut other = config::load(&odd, &[], &[]).unwrap().cfg;
+        other.maddpg.hidden = 32;
+        std::fs::write(&odd, toml::to_string(&other).unwrap()).unwrap();
+        let e = resolve(&c, "plus", Some(&dir)).unwrap_err().to_string();
+        assert!(e.contains("differ in more than run.seed"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
