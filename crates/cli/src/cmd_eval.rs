@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
-use chrono_run::driver::{yardsticks, Ending, Unit};
+use chrono_run::driver::{yardsticks, Ending};
 use chrono_run::finetuning::{self, Start, DEFAULT_SEED};
 use chrono_run::{config, Flag};
 
@@ -40,8 +40,9 @@ pub struct Args {
     /// Run directory (default: runs/<name>__eval-task<T>__s<seed>__<UTC time>).
     #[arg(long, conflicts_with = "resume")]
     out: Option<PathBuf>,
-    /// Save the whole training state every N episodes, keeping the last 3; 0 = only before the
-    /// first and when stopped (overrides finetune.checkpoint-every). A finished run keeps none.
+    /// Save the whole training state every N episodes (PPO iterations for learner mappo),
+    /// keeping the last 3; 0 = only before the first and when stopped (overrides
+    /// finetune.checkpoint-every / mappo-finetune.checkpoint-every). A finished run keeps none.
     #[arg(long, value_name = "N")]
     checkpoint_every: Option<u64>,
     /// Continue the fine-tuning run in RUN_DIR exactly where its newest saved state left it.
@@ -69,8 +70,11 @@ impl Args {
             flags.push(Flag::new(format!("--eval-every {e}"), &keys, move |c| c.finetune.eval_every = e));
         }
         if let Some(n) = self.checkpoint_every {
-            let keys = ["finetune.checkpoint-every"];
-            flags.push(Flag::new(format!("--checkpoint-every {n}"), &keys, move |c| c.finetune.checkpoint_every = n));
+            let keys = ["finetune.checkpoint-every", "mappo-finetune.checkpoint-every"];
+            flags.push(Flag::new(format!("--checkpoint-every {n}"), &keys, move |c| {
+                c.finetune.checkpoint_every = n;
+                c.mappo_finetune.checkpoint_every = n;
+            }));
         }
         flags
     }
@@ -101,14 +105,15 @@ pub fn run(a: Args) -> Result<()> {
     match outcome.ending {
         None => Ok(()),
         Some(Ending::Stopped { signal, done, saved }) => {
-            crate::exit_stopped(signal, "eval", dir, done, Unit::Episodes, saved.as_deref())
+            crate::exit_stopped(signal, "eval", dir, done, outcome.unit, saved.as_deref())
         }
         Some(Ending::Finished { last, secs, .. }) => {
             println!(
-                "fine-tuned {} on task {} for {} episodes ({} env steps, {} updates) in {secs:.1} s: eval return {:.2} +- {:.2} {}; {}",
+                "fine-tuned {} on task {} for {} {} ({} env steps, {} updates) in {secs:.1} s: eval return {:.2} +- {:.2} {}; {}",
                 outcome.source,
                 outcome.task,
                 last.episodes,
+                outcome.unit.name(),
                 last.env_steps,
                 last.updates,
                 last.eval.mean,

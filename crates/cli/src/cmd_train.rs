@@ -1,5 +1,6 @@
 //! `chrono train --config FILE`: train MADDPG on one task (`run.kind = "maddpg"`), or pre-train
-//! on the training tasks with domain randomization (`"dr"`) or Reptile-MADDPG (`"meta"`), writing
+//! on the training tasks with domain randomization (`"dr"`) or Reptile-MADDPG (`"meta"`), or
+//! train MAPPO on one task (`run.learner = "mappo"`, counted in PPO iterations), writing
 //! a run directory with the resolved config, `train.csv`, `references.csv`, saved training
 //! states (`state/`, every `--checkpoint-every` units) and a checkpoint.
 //! `chrono train --resume RUN_DIR` continues a run from its newest saved state, exactly.
@@ -30,9 +31,10 @@ pub struct Args {
     /// Override any config value: --set env.beta=1.5 (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE", conflicts_with = "resume")]
     sets: Vec<String>,
-    /// Save the whole training state every N episodes (maddpg) or epochs (dr, meta), keeping
-    /// the last 3; 0 = only before the first and when stopped (overrides
-    /// train.checkpoint-every / pretrain.checkpoint-every). A finished run keeps none.
+    /// Save the whole training state every N episodes (maddpg), epochs (dr, meta) or PPO
+    /// iterations (learner mappo), keeping the last 3; 0 = only before the first and when
+    /// stopped (overrides train.checkpoint-every / pretrain.checkpoint-every /
+    /// mappo-train.checkpoint-every). A finished run keeps none.
     #[arg(long, value_name = "N")]
     checkpoint_every: Option<u64>,
     /// Continue the run in RUN_DIR exactly where its newest saved state left it (its config,
@@ -58,10 +60,11 @@ impl Args {
             flags.push(Flag::new(format!("--epochs {e}"), &["pretrain.epochs"], move |c| c.pretrain.epochs = e));
         }
         if let Some(n) = self.checkpoint_every {
-            let keys = ["train.checkpoint-every", "pretrain.checkpoint-every"];
+            let keys = ["train.checkpoint-every", "pretrain.checkpoint-every", "mappo-train.checkpoint-every"];
             flags.push(Flag::new(format!("--checkpoint-every {n}"), &keys, move |c| {
                 c.train.checkpoint_every = n;
                 c.pretrain.checkpoint_every = n;
+                c.mappo_train.checkpoint_every = n;
             }));
         }
         flags

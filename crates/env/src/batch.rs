@@ -392,6 +392,42 @@ impl BatchEnv {
         *slot = rng;
         Ok(())
     }
+    /// The reset stream of every world, in world order: with [`BatchEnv::state_of`] at an
+    /// episode's start, what a saved training state needs to continue the batch exactly
+    /// ([`BatchEnv::restore_start`]).
+    pub fn env_rngs(&self) -> &[ChaCha8Rng] {
+        &self.rngs
+    }
+    /// Put every world at the start of an episode in `worlds[e]` (as [`BatchEnv::state_of`]
+    /// read it right after a reset), with reset stream `rngs[e]`: the batch then steps exactly
+    /// as the one those were read from. The observations are recomputed; the last step's
+    /// rewards read 0 until the next step.
+    pub fn restore_start(&mut self, worlds: &[WorldState], rngs: Vec<ChaCha8Rng>) -> Result<(), EnvError> {
+        let (n, ne) = (self.n, self.n_envs);
+        if worlds.len() != ne || rngs.len() != ne {
+            return Err(EnvError::range(
+                "worlds",
+                format!("{} states, {} streams", worlds.len(), rngs.len()),
+                format!("must be one of each per world ({ne})"),
+            ));
+        }
+        if let Some(w) = worlds.iter().find(|w| w.n != n) {
+            return Err(EnvError::range("worlds", w.n, format!("states must have the batch's {n} agents")));
+        }
+        for (e, s) in worlds.iter().enumerate() {
+            for i in 0..n {
+                let k = i * ne + e;
+                (self.px[k], self.py[k], self.vx[k], self.vy[k]) = (s.px[i], s.py[i], s.vx[i], s.vy[i]);
+                (self.lx[k], self.ly[k]) = (s.lx[i], s.ly[i]);
+            }
+        }
+        self.rngs = rngs;
+        self.t = 0;
+        self.rewards.fill(0.0);
+        self.occupancy();
+        self.observe();
+        Ok(())
+    }
     /// Steps taken in the current episode (shared by all worlds).
     pub fn t(&self) -> usize {
         self.t
@@ -514,5 +550,35 @@ mod tests {
         };
         assert_eq!(b.obs(), fresh.obs());
         assert_eq!(b.t(), 0);
+    }
+
+    #[test]
+    fn a_batch_restored_at_an_episode_start_steps_as_the_original() {
+        let (_, _, mut a) = setup(4);
+        a.reset_all();
+        let mut rng = <ChaCha8Rng as SeedableRng>::seed_from_u64(5);
+        let mut actions = vec![0f32; 2 * 3 * 2];
+        let mut act = |rng: &mut ChaCha8Rng| -> Vec<f32> {
+            for x in actions.iter_mut() {
+                *x = rand::Rng::random_range(rng, -1.0..1.0);
+            }
+            actions.clone()
+        };
+        // One whole episode: the auto-reset leaves every world at a new episode's start.
+        for _ in 0..4 {
+            a.step(&act(&mut rng));
+        }
+        let worlds: Vec<WorldState> = (0..2).map(|e| a.state_of(e)).collect();
+        let (_, _, mut b) = setup(4);
+        b.restore_start(&worlds, a.env_rngs().to_vec()).unwrap();
+        assert_eq!((b.obs(), b.t()), (a.obs(), a.t()));
+        // Through the next episode's end, so the restored reset streams are drawn from too.
+        for _ in 0..6 {
+            let x = act(&mut rng);
+            assert_eq!(a.step(&x), b.step(&x));
+            assert_eq!((a.obs(), a.rewards()), (b.obs(), b.rewards()));
+        }
+        let e = b.restore_start(&worlds[..1], a.env_rngs().to_vec()).unwrap_err().to_string();
+        assert!(e.starts_with("worlds = 1 states, 2 streams: must be one of each per world (2)"), "{e}");
     }
 }

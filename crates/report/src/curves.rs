@@ -2,7 +2,7 @@
 //!
 //! A run writes one row per evaluation point with the header
 //! `episode,env_steps,updates,wall_s,mean_return,ci95,std,n` (`epoch` instead of `episode` for
-//! pre-training). Each CSV is one seed of one method; [`aggregate`] turns the seeds of a method into
+//! pre-training, `iteration` for MAPPO runs, which count PPO iterations). Each CSV is one seed of one method; [`aggregate`] turns the seeds of a method into
 //! a per-step mean with a Student-t 95% band *over seeds* (the CSV's own `ci95` column is the
 //! interval over evaluation episodes within one run, which is a different and much narrower
 //! question, so it is kept in [`Row`] but not used for the band).
@@ -19,8 +19,8 @@ use std::path::{Path, PathBuf};
 pub const COLUMNS: [&str; 7] = ["env_steps", "updates", "wall_s", "mean_return", "ci95", "std", "n"];
 
 /// Allowed names of the first column: fine-tuning / training curves count episodes, pre-training
-/// curves count epochs.
-pub const FIRST_COLUMNS: [&str; 2] = ["episode", "epoch"];
+/// curves count epochs, MAPPO's curves PPO iterations.
+pub const FIRST_COLUMNS: [&str; 3] = ["episode", "epoch", "iteration"];
 
 /// The header of a fine-tuning curve, as a string (for messages and writers).
 pub const HEADER: &str = "episode,env_steps,updates,wall_s,mean_return,ci95,std,n";
@@ -115,7 +115,7 @@ impl Curve {
             return Err(Error::BadHeader {
                 path,
                 found: names.join(","),
-                expected: format!("{{episode|epoch}},{}", COLUMNS.join(",")),
+                expected: format!("{{{}}},{}", FIRST_COLUMNS.join("|"), COLUMNS.join(",")),
             });
         }
         let first_column = names[0].to_string();

@@ -83,7 +83,10 @@ fn bad_header_says_what_was_expected() {
             .unwrap_err();
     assert!(matches!(err, Error::BadHeader { .. }), "{err:?}");
     let msg = err.to_string();
-    assert!(msg.contains("x.csv") && msg.contains("step,env_steps") && msg.contains("{episode|epoch}"), "{msg}");
+    assert!(
+        msg.contains("x.csv") && msg.contains("step,env_steps") && msg.contains("{episode|epoch|iteration}"),
+        "{msg}"
+    );
     // A missing column is a bad header too.
     let err = Curve::parse("episode,env_steps,mean_return\n0,0,1\n".as_bytes(), "y.csv").unwrap_err();
     assert!(matches!(err, Error::BadHeader { .. }), "{err:?}");

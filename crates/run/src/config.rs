@@ -5,8 +5,11 @@ use std::path::Path;
 
 use chrono_env::{EnvConfig, OrderContext, PlannerConfig, ScenarioParams, Split, Task};
 use chrono_maddpg::MaddpgConfig;
+use chrono_mappo::MappoConfig;
 use chrono_meta::{EvalConfig, FinetuneConfig, PretrainConfig, Schedule, TrainConfig};
 use serde::{Deserialize, Serialize};
+
+use crate::mappo_train::MappoBudget;
 
 /// What `chrono train` trains.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -32,6 +35,48 @@ impl Kind {
     }
 }
 
+/// Which learner a run trains: chrono's MADDPG (the paper's) or MAPPO (crates/mappo).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum LearnerKind {
+    /// MADDPG, with `[maddpg]`, `[schedule]`, `[train]`, `[pretrain]` and `[finetune]`.
+    #[default]
+    Maddpg,
+    /// MAPPO on the batched world, with `[mappo]`, `[mappo-train]` and `[mappo-finetune]`;
+    /// single-task runs (`run.kind = "maddpg"`, the single-task kind) and fine-tuning only.
+    Mappo,
+}
+
+impl LearnerKind {
+    /// The name as a config writes it.
+    pub fn name(&self) -> &'static str {
+        match self {
+            LearnerKind::Maddpg => "maddpg",
+            LearnerKind::Mappo => "mappo",
+        }
+    }
+
+    /// The top-level sections that only this learner reads.
+    pub fn sections(&self) -> &'static [&'static str] {
+        match self {
+            LearnerKind::Maddpg => &["maddpg", "schedule", "train", "pretrain", "finetune"],
+            LearnerKind::Mappo => &["mappo", "mappo-train", "mappo-finetune"],
+        }
+    }
+
+    /// The other learner.
+    pub fn other(&self) -> LearnerKind {
+        match self {
+            LearnerKind::Maddpg => LearnerKind::Mappo,
+            LearnerKind::Mappo => LearnerKind::Maddpg,
+        }
+    }
+
+    fn is_maddpg(&self) -> bool {
+        *self == LearnerKind::Maddpg
+    }
+}
+
 /// `[run]`: what to run and its seed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
@@ -39,6 +84,10 @@ pub struct RunSection {
     /// maddpg (one task, `[train]`), dr or meta (pre-training on the training tasks, `[pretrain]`).
     /// Default maddpg.
     pub kind: Kind,
+    /// The learner: "maddpg" or "mappo". Default maddpg; not written when maddpg, so a MADDPG
+    /// run file does not mention it.
+    #[serde(skip_serializing_if = "LearnerKind::is_maddpg")]
+    pub learner: LearnerKind,
     /// Run seed; every random stream derives from it. Default: drawn at random and recorded.
     pub seed: Option<u64>,
     /// Name of the run directory's prefix. Default: the config file's stem.
@@ -164,8 +213,68 @@ pub struct Config {
     pub finetune: FinetuneConfig,
     /// `[maddpg]`
     pub maddpg: MaddpgConfig,
+    /// `[mappo]` (learner mappo)
+    pub mappo: MappoConfig,
+    /// `[mappo-train]`: the budget of a MAPPO `chrono train` run, in PPO iterations.
+    pub mappo_train: MappoBudget,
+    /// `[mappo-finetune]`: the budget of a MAPPO `chrono eval` run, in PPO iterations.
+    #[serde(default = "MappoBudget::finetune")]
+    pub mappo_finetune: MappoBudget,
     /// `[planner]`
     pub planner: PlannerSection,
+}
+
+/// [`Config`] as a run directory's config.toml writes it: every section the run's learner
+/// reads, none of the other learner's (so that the file parses back under the check that a
+/// config names only its learner's sections), in [`Config`]'s order.
+#[derive(Serialize)]
+#[serde(rename_all = "kebab-case")]
+struct RunView<'a> {
+    run: &'a RunSection,
+    env: &'a EnvSection,
+    tasks: &'a TasksSection,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    train: Option<&'a TrainConfig>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    schedule: Option<&'a Schedule>,
+    eval: &'a EvalConfig,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pretrain: Option<&'a PretrainConfig>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    finetune: Option<&'a FinetuneConfig>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    maddpg: Option<&'a MaddpgConfig>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mappo: Option<&'a MappoConfig>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mappo_train: Option<&'a MappoBudget>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mappo_finetune: Option<&'a MappoBudget>,
+    planner: &'a PlannerSection,
+}
+
+impl Config {
+    /// The TOML of a run directory's config.toml: the resolved config with the sections of the
+    /// run's learner only ([`LearnerKind::sections`]).
+    pub fn to_run_toml(&self) -> Result<String, toml::ser::Error> {
+        let (d, p) = (self.run.learner == LearnerKind::Maddpg, self.run.learner == LearnerKind::Mappo);
+        let view = RunView {
+            run: &self.run,
+            env: &self.env,
+            tasks: &self.tasks,
+            train: d.then_some(&self.train),
+            schedule: d.then_some(&self.schedule),
+            eval: &self.eval,
+            pretrain: d.then_some(&self.pretrain),
+            finetune: d.then_some(&self.finetune),
+            maddpg: d.then_some(&self.maddpg),
+            mappo: p.then_some(&self.mappo),
+            mappo_train: p.then_some(&self.mappo_train),
+            mappo_finetune: p.then_some(&self.mappo_finetune),
+            planner: &self.planner,
+        };
+        toml::to_string(&view)
+    }
 }
 
 /// A config with everything derived from it resolved.
@@ -292,13 +401,85 @@ pub fn parse(name: &str, text: &str, sets: &[String], flags: &[Flag]) -> Result<
         }
         origins.push((set_key(s), origin));
     }
-    let mut cfg =
-        Config::deserialize(toml::Value::Table(table)).map_err(|e| schema(name.into(), explain(e.message())))?;
+    let file_table: toml::Table = text.parse().unwrap_or_default();
+    let mut cfg = Config::deserialize(toml::Value::Table(table.clone()))
+        .map_err(|e| schema(name.into(), explain(e.message())))?;
+    foreign_sections(name, text, &file_table, &table, sets, cfg.run.learner)?;
     for f in flags {
+        let learner = cfg.run.learner;
+        let foreign = learner.other().sections();
+        let of_other = |k: &&str| k.split('.').next().is_some_and(|s| foreign.contains(&s));
+        if !f.keys.is_empty() && f.keys.iter().all(|k| of_other(k)) {
+            return Err(ConfigError::Override {
+                origin: f.origin.clone(),
+                key: f.keys[0].to_string(),
+                why: format!(
+                    "sets {}, a key of the {} learner; run.learner is \"{}\" (its budget: {})",
+                    f.keys.join(", "),
+                    learner.other().name(),
+                    learner.name(),
+                    learner.sections().iter().map(|s| format!("[{s}]")).collect::<Vec<_>>().join(", ")
+                ),
+            });
+        }
         (f.set)(&mut cfg);
         origins.extend(f.keys.iter().map(|k| (k.to_string(), f.origin.clone())));
     }
     resolve(cfg).map_err(|bad| bad.blame(name, &origins))
+}
+
+/// A section of the learner the config does not train with, written by the file (named with
+/// its line) or by a `--set` (named): the user's mix-up, not a default. `table` is the file
+/// with every `--set` applied.
+fn foreign_sections(
+    name: &str,
+    text: &str,
+    file: &toml::Table,
+    table: &toml::Table,
+    sets: &[String],
+    learner: LearnerKind,
+) -> Result<(), ConfigError> {
+    let other = learner.other();
+    let line_of_section = |section: &str| {
+        text.lines().position(|l| {
+            let l = l.trim_start();
+            [
+                format!("[{section}]"),
+                format!("[{section}."),
+                format!("{section}."),
+                format!("{section} "),
+                format!("{section}="),
+            ]
+            .iter()
+            .any(|p| l.starts_with(p.as_str()))
+        })
+    };
+    // The file's first such section (by line), else the first `--set` that wrote one.
+    let in_file = other.sections().iter().filter(|s| file.contains_key(**s)).min_by_key(|s| line_of_section(s));
+    let (section, origin) = match in_file {
+        Some(s) => (*s, line_of_section(s).map(|l| format!("{name}:{}", l + 1)).unwrap_or_else(|| name.to_string())),
+        None => {
+            let set = sets.iter().find_map(|set| {
+                let key = set_key(set);
+                let first = key.split('.').next().unwrap_or_default().to_string();
+                other.sections().iter().find(|s| **s == first && table.contains_key(**s)).map(|s| (*s, set))
+            });
+            match set {
+                Some((s, set)) => (s, format!("--set {set}")),
+                None => return Ok(()),
+            }
+        }
+    };
+    let own = learner.sections().iter().map(|s| format!("[{s}]")).collect::<Vec<_>>().join(", ");
+    Err(ConfigError::Schema {
+        origin,
+        message: format!(
+            "[{section}] is a section of the {} learner, and run.learner is \"{}\" (its sections: {own}); remove it, or set run.learner = \"{}\"",
+            other.name(),
+            learner.name(),
+            other.name()
+        ),
+    })
 }
 
 /// The key of a dotted `--set` (`-` and `_` alike, as the schema reads both).
@@ -356,6 +537,15 @@ impl Bad {
         }
     }
 
+    fn from_mappo(e: chrono_mappo::Error) -> Bad {
+        match e {
+            chrono_mappo::Error::InvalidConfig { field, value, expected } => {
+                Bad::Value { key: field.to_string(), value, why: expected }
+            }
+            other => Bad::Value { key: "mappo".into(), value: String::new(), why: other.to_string() },
+        }
+    }
+
     fn from_meta(e: chrono_meta::Error) -> Bad {
         match e {
             chrono_meta::Error::InvalidConfig { field, value, expected } => {
@@ -397,7 +587,7 @@ pub fn explain(message: &str) -> String {
     let msg = message.trim().replace('\n', " ");
     // serde: "invalid type: integer `3`, expected struct EnvSection"
     if let Some((head, ty)) = msg.split_once(", expected struct ") {
-        if ty.ends_with("Section") || ty.ends_with("Config") || ty == "Schedule" {
+        if ty.ends_with("Section") || ty.ends_with("Config") || ty == "Schedule" || ty == "MappoBudget" {
             return format!("{head}, expected a table of keys");
         }
     }
@@ -531,9 +721,54 @@ fn resolve(cfg: Config) -> Result<Resolved, Bad> {
         cfg.pretrain.validate(split.train.len()).map_err(Bad::from_meta)?;
     }
     cfg.finetune.validate().map_err(Bad::from_meta)?;
+    if cfg.run.learner == LearnerKind::Mappo {
+        validate_mappo(&cfg)?;
+    }
     let planner = cfg.planner.config();
     planner.validate().map_err(|er| Bad::from_env("planner", er))?;
     Ok(Resolved { env: EnvConfig { scenario: sp, ..Default::default() }, split, task, planner, cfg })
+}
+
+/// What a MAPPO run needs beyond `[mappo]`'s own ranges: a single-task kind, the batched
+/// world's observation, rollouts of whole episodes (so that every iteration, and so every
+/// saved state, begins at an episode's start), and its budgets.
+fn validate_mappo(cfg: &Config) -> Result<(), Bad> {
+    let conflict = |key: &str, message: String| Bad::Conflict { key: key.into(), message };
+    if cfg.run.kind != Kind::Maddpg {
+        return Err(conflict(
+            "run.kind",
+            format!(
+                "run.kind = \"{}\": run.learner = \"mappo\" trains single-task runs only (run.kind = \"maddpg\", the single-task kind)",
+                cfg.run.kind.name()
+            ),
+        ));
+    }
+    if cfg.env.context != OrderContext::None {
+        return Err(conflict(
+            "env.context",
+            format!(
+                "env.context = \"{}\": run.learner = \"mappo\" steps the batched world, which has the paper's observation only (\"none\")",
+                cfg.env.context.name()
+            ),
+        ));
+    }
+    if cfg.env.goal_direction {
+        return Err(conflict(
+            "env.goal-direction",
+            "env.goal-direction = true: run.learner = \"mappo\" steps the batched world, which has the paper's observation only (false)".into(),
+        ));
+    }
+    cfg.mappo.validate().map_err(Bad::from_mappo)?;
+    let (steps, len) = (cfg.mappo.rollout_steps, cfg.env.episode_len);
+    if steps % len != 0 {
+        return Err(Bad::Value {
+            key: "mappo.rollout-steps".into(),
+            value: steps.to_string(),
+            why: format!("must be a multiple of env.episode-len ({len}): every rollout is whole episodes"),
+        });
+    }
+    cfg.mappo_train.validate("mappo-train").map_err(|(key, value, why)| Bad::Value { key, value, why })?;
+    cfg.mappo_finetune.validate("mappo-finetune").map_err(|(key, value, why)| Bad::Value { key, value, why })
 }
 
 #[cfg(test)]
@@ -639,9 +874,39 @@ mod tests {
     #[test]
     fn resolved_config_round_trips() {
         let r = parse("x.toml", "[run]\nseed = 3\n", &[]).unwrap();
-        let text = toml::to_string(&r.cfg).unwrap();
+        let text = r.cfg.to_run_toml().unwrap();
         let again = parse("y.toml", &text, &[]).unwrap();
         assert_eq!(again.cfg, r.cfg);
+    }
+
+    #[test]
+    fn a_mappo_config_round_trips_without_the_other_learners_sections() {
+        let r = parse("x.toml", "[run]\nlearner = \"mappo\"\nseed = 2\n[mappo]\nenvs = 8\n", &[]).unwrap();
+        assert_eq!((r.cfg.run.learner, r.cfg.mappo.envs), (LearnerKind::Mappo, 8));
+        let text = r.cfg.to_run_toml().unwrap();
+        assert!(
+            text.contains("[mappo-finetune]") && !text.contains("[maddpg]") && !text.contains("[schedule]"),
+            "{text}"
+        );
+        assert_eq!(parse("y.toml", &text, &[]).unwrap().cfg, r.cfg);
+        // A MADDPG run's file does not mention the learner or MAPPO's sections.
+        let text = parse("x.toml", "", &[]).unwrap().cfg.to_run_toml().unwrap();
+        assert!(!text.contains("learner") && !text.contains("mappo"), "{text}");
+        let e = parse("x.toml", "[run]\nlearner = \"mappo\"\n\n[schedule]\nwarmup = 5\n", &[]).unwrap_err().to_string();
+        assert!(e.starts_with("x.toml:4: [schedule] is a section of the maddpg learner"), "{e}");
+        let e = parse("x.toml", "[mappo]\nenvs = 8\n", &[]).unwrap_err().to_string();
+        assert!(
+            e.starts_with("x.toml:1: [mappo] is a section of the mappo learner, and run.learner is \"maddpg\""),
+            "{e}"
+        );
+        let e = parse("x.toml", "", &["run.learner=mapo".into()]).unwrap_err().to_string();
+        assert!(
+            e.starts_with("--set run.learner=mapo: unknown variant `mapo`") && e.ends_with("(did you mean `mappo`?)"),
+            "{e}"
+        );
+        let sets = ["run.learner=mappo".to_string(), "mappo-train.iterations=0".into()];
+        let e = parse("x.toml", "", &sets).unwrap_err().to_string();
+        assert_eq!(e, "--set mappo-train.iterations=0: must be at least 1");
     }
 
     use proptest::prelude::*;
@@ -685,7 +950,7 @@ mod tests {
                 "tasks.task=0".to_string(),
             ];
             let r = parse("x.toml", "", &sets).unwrap();
-            let text = toml::to_string(&r.cfg).unwrap();
+            let text = r.cfg.to_run_toml().unwrap();
             let again = parse("y.toml", &text, &[]).unwrap();
             prop_assert_eq!(again.cfg, r.cfg);
         }

@@ -4,6 +4,12 @@
 //! signal into `Flow::Stop`; it sorts out how the run ended (finished: the checkpoint is
 //! written and the states removed; stopped by a signal: the state is saved; a numeric fault:
 //! the state of the last finite unit is rebuilt and named).
+//!
+//! The driver is the same for both learners; what a unit is, is the learner's and the
+//! protocol's ([`Unit`]): for MADDPG an episode (single-task training, fine-tuning) or an
+//! epoch (pre-training), for MAPPO one PPO iteration (a rollout of `mappo.envs` worlds for
+//! `mappo.rollout-steps` steps, then its minibatch epochs). A protocol reports to the driver
+//! through [`Units`] and continues a state that is [`state::Saved`].
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -15,15 +21,18 @@ use crate::dir::{CHECKPOINT, REFERENCES};
 use crate::error::Result;
 use crate::fault;
 use crate::signals;
-use crate::state::{self, Header};
+use crate::state::{self, Header, Saved};
 
-/// What a run counts: episodes (single-task training, fine-tuning) or epochs (pre-training).
+/// What a run counts: episodes (MADDPG single-task training, fine-tuning), epochs
+/// (pre-training) or PPO iterations (MAPPO training and fine-tuning).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Unit {
     /// Episodes; the CSV's first column is `episode`.
     Episodes,
     /// Epochs of pre-training; the CSV's first column is `epoch`.
     Epochs,
+    /// PPO iterations; the CSV's first column is `iteration`.
+    Iterations,
 }
 
 impl Unit {
@@ -32,6 +41,7 @@ impl Unit {
         match self {
             Unit::Episodes => "episodes",
             Unit::Epochs => "epochs",
+            Unit::Iterations => "iterations",
         }
     }
 
@@ -40,6 +50,7 @@ impl Unit {
         match self {
             Unit::Episodes => "episode",
             Unit::Epochs => "epoch",
+            Unit::Iterations => "iteration",
         }
     }
 
@@ -63,11 +74,38 @@ pub fn curve_row(r: &EvalRow) -> chrono_report::curves::Row {
     }
 }
 
+/// Where a protocol reports, after every unit: its progress, an evaluation row when one is
+/// due, then the whole state (the driver saves it when due or stopping). `Flow::Stop` from
+/// `row` or `progress` ends the run after the current unit.
+pub trait Units<S> {
+    /// A new evaluation row.
+    fn row(&mut self, row: &EvalRow) -> chrono_meta::Result<Flow>;
+    /// Units done and env steps so far.
+    fn progress(&mut self, done: u64, env_steps: u64) -> Flow;
+    /// The state after a unit.
+    fn checkpoint(&mut self, state: &S) -> chrono_meta::Result<()>;
+}
+
+/// chrono-meta's [`Reporter`] (MADDPG's protocols) over the driver's [`Units`].
+pub struct MetaReporter<'r>(pub &'r mut dyn Units<TrainState>);
+
+impl Reporter for MetaReporter<'_> {
+    fn row(&mut self, r: &EvalRow) -> chrono_meta::Result<Flow> {
+        self.0.row(r)
+    }
+    fn progress(&mut self, done: u64, env_steps: u64) -> Flow {
+        self.0.progress(done, env_steps)
+    }
+    fn checkpoint(&mut self, state: &TrainState) -> chrono_meta::Result<()> {
+        self.0.checkpoint(state)
+    }
+}
+
 /// The protocol a run drives: continue `state` to the end, reporting to the reporter.
-pub type Protocol<'a> = dyn Fn(&mut TrainState, &mut dyn Reporter) -> chrono_meta::Result<EvalRow> + 'a;
+pub type Protocol<'a, S> = dyn Fn(&mut S, &mut dyn Units<S>) -> Result<EvalRow> + 'a;
 
 /// One run to drive: what it is, how long, how often it saves, and its protocol.
-pub struct Job<'a> {
+pub struct Job<'a, S: Saved> {
     /// The run directory (held by the caller's lock).
     pub dir: &'a Path,
     /// Command and kind written into every state (its `csv_rows` is filled in when saving).
@@ -81,9 +119,9 @@ pub struct Job<'a> {
     /// Test hook (`--stop-after`): stop as if interrupted by SIGINT after this many units.
     pub stop_after: Option<u64>,
     /// What a saved state must match to be loaded back (rebuilding after a numeric fault).
-    pub spec: state::Spec<'a>,
+    pub spec: state::Spec<'a, S>,
     /// The protocol.
-    pub protocol: &'a Protocol<'a>,
+    pub protocol: &'a Protocol<'a, S>,
 }
 
 /// How a driven run ended.
@@ -110,7 +148,7 @@ pub enum Ending {
 
 /// Drive `job` from `state` (a fresh one, or the one saved in `saved` that a resumed run
 /// loaded), writing rows to `csv`.
-pub fn run(job: &Job<'_>, mut state: TrainState, csv: CsvLog, saved: Option<(u64, PathBuf)>) -> Result<Ending> {
+pub fn run<S: Saved>(job: &Job<'_, S>, mut state: S, csv: CsvLog, saved: Option<(u64, PathBuf)>) -> Result<Ending> {
     let start = Instant::now();
     let mut rep = RunReporter {
         csv,
@@ -127,18 +165,17 @@ pub fn run(job: &Job<'_>, mut state: TrainState, csv: CsvLog, saved: Option<(u64
         stopped: None,
         bad_row: false,
     };
-    rep.bar.set_position(state.done);
+    rep.bar.set_position(state.done());
     let load = |d: &Path| state::load(d, &job.spec).map(|(s, _)| s);
     let steps0 = state.env_steps();
     match drive(&mut rep, &mut state, &load, job.protocol)? {
         Drove::Finished(last) => {
-            // Theta for pre-training, the learner for single-task training and fine-tuning.
-            state.trained().save(job.dir.join(CHECKPOINT))?;
+            state.write_checkpoint(&job.dir.join(CHECKPOINT))?;
             state::remove_all(job.dir)?;
             let secs = start.elapsed().as_secs_f64();
             Ok(Ending::Finished { last, secs, env_steps: state.env_steps() - steps0 })
         }
-        Drove::Stopped(signal) => Ok(Ending::Stopped { signal, done: state.done, saved: rep.saved.map(|(_, d)| d) }),
+        Drove::Stopped(signal) => Ok(Ending::Stopped { signal, done: state.done(), saved: rep.saved.map(|(_, d)| d) }),
     }
 }
 
@@ -184,16 +221,16 @@ struct RunReporter {
 
 impl RunReporter {
     /// Save `state` now (the CSV is fsynced first, so every row the state counts is on disk).
-    fn save(&mut self, state: &TrainState) -> Result<PathBuf> {
+    fn save<S: Saved>(&mut self, state: &S) -> Result<PathBuf> {
         self.csv.sync()?;
         self.header.csv_rows = self.csv.rows();
         let dir = state::save(&self.dir, state, &self.header)?;
-        self.saved = Some((state.done, dir.clone()));
+        self.saved = Some((state.done(), dir.clone()));
         Ok(dir)
     }
 }
 
-impl Reporter for RunReporter {
+impl<S: Saved> Units<S> for RunReporter {
     fn row(&mut self, r: &EvalRow) -> chrono_meta::Result<Flow> {
         if !r.eval.mean.is_finite() {
             self.bad_row = true;
@@ -224,11 +261,12 @@ impl Reporter for RunReporter {
         }
     }
 
-    fn checkpoint(&mut self, state: &TrainState) -> chrono_meta::Result<()> {
+    fn checkpoint(&mut self, state: &S) -> chrono_meta::Result<()> {
         // None after the last unit: the run's checkpoint is written next, and a finished run
         // keeps no states.
-        let due = self.every > 0 && state.done % self.every == 0;
-        if (due || self.stopped.is_some()) && state.done < self.total {
+        let done = state.done();
+        let due = self.every > 0 && done % self.every == 0;
+        if (due || self.stopped.is_some()) && done < self.total {
             self.save(state).map_err(|e| chrono_meta::Error::Report(format!("saving the training state: {e}")))?;
         }
         Ok(())
@@ -240,7 +278,7 @@ struct Silent {
     stop_at: u64,
 }
 
-impl Reporter for Silent {
+impl<S> Units<S> for Silent {
     fn row(&mut self, _: &EvalRow) -> chrono_meta::Result<Flow> {
         Ok(Flow::Continue)
     }
@@ -250,6 +288,9 @@ impl Reporter for Silent {
         } else {
             Flow::Continue
         }
+    }
+    fn checkpoint(&mut self, _: &S) -> chrono_meta::Result<()> {
+        Ok(())
     }
 }
 
@@ -264,25 +305,25 @@ enum Drove {
 /// Run the protocol `run` from `state` with `rep` and sort out how it ended. `load` reads a
 /// saved state folder back (to rebuild the state of the last finite unit after a numeric
 /// fault). A fresh state (no state saved yet) is saved first, so every run can be resumed.
-fn drive(
+fn drive<S: Saved>(
     rep: &mut RunReporter,
-    state: &mut TrainState,
-    load: &dyn Fn(&Path) -> Result<TrainState>,
-    run: &Protocol<'_>,
+    state: &mut S,
+    load: &dyn Fn(&Path) -> Result<S>,
+    run: &Protocol<'_, S>,
 ) -> Result<Drove> {
     if rep.saved.is_none() {
         rep.save(state)?;
     }
-    rep.done = state.done;
+    rep.done = state.done();
     let result = run(state, rep);
     rep.bar.finish_and_clear();
     rep.csv.sync()?;
     match result {
         Ok(last) => match rep.stopped {
-            Some(sig) if state.done < rep.total => Ok(Drove::Stopped(sig)),
+            Some(sig) if state.done() < rep.total => Ok(Drove::Stopped(sig)),
             _ => Ok(Drove::Finished(last)),
         },
-        Err(e @ chrono_meta::Error::NonFinite { .. }) => {
+        Err(e) if e.is_non_finite() => {
             // The state in memory is mid-unit. Rebuild the last finite one (the unit before the
             // fault, or before the row that was not finite) from the newest saved state: training
             // is deterministic, so replaying the units in between gives it bit for bit.
@@ -293,15 +334,15 @@ fn drive(
             };
             Err(fault!("{e}; {note}"))
         }
-        Err(e) => Err(e.into()),
+        Err(e) => Err(e),
     }
 }
 
-fn fault_state(
+fn fault_state<S: Saved>(
     rep: &mut RunReporter,
     target: u64,
-    load: &dyn Fn(&Path) -> Result<TrainState>,
-    run: &Protocol<'_>,
+    load: &dyn Fn(&Path) -> Result<S>,
+    run: &Protocol<'_, S>,
 ) -> Result<PathBuf> {
     let (unit, dir) = rep.saved.clone().ok_or_else(|| fault!("no state was saved"))?;
     if unit == target {
@@ -309,8 +350,8 @@ fn fault_state(
     }
     let mut st = load(&dir)?;
     run(&mut st, &mut Silent { stop_at: target })?;
-    if st.done != target {
-        return Err(fault!("replaying from {} reached unit {}, not {target}", dir.display(), st.done));
+    if st.done() != target {
+        return Err(fault!("replaying from {} reached unit {}, not {target}", dir.display(), st.done()));
     }
     rep.save(&st)
 }

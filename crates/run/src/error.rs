@@ -35,6 +35,9 @@ pub enum Error {
     /// The protocols.
     #[error(transparent)]
     Meta(#[from] chrono_meta::Error),
+    /// The MAPPO learner.
+    #[error(transparent)]
+    Mappo(#[from] chrono_mappo::Error),
     /// Reading run CSVs, tables and figures.
     #[error(transparent)]
     Report(#[from] chrono_report::Error),
@@ -51,6 +54,15 @@ impl Error {
             Error::Context { source, .. } => source.downcast_ref::<Error>().is_some_and(Error::is_usage),
             _ => false,
         }
+    }
+
+    /// Whether training met a NaN or an infinity (a loss, a weight, an evaluation return):
+    /// the driver then rebuilds the state of the last finite unit.
+    pub fn is_non_finite(&self) -> bool {
+        matches!(
+            self,
+            Error::Meta(chrono_meta::Error::NonFinite { .. }) | Error::Mappo(chrono_mappo::Error::NonFinite { .. })
+        )
     }
 }
 

@@ -1,17 +1,23 @@
 //! A `chrono eval --task T` run: fine-tune a pre-trained checkpoint (META or DR) or fresh
 //! random weights (the RANDOM baseline) on task T with `[finetune]`, evaluating at step 0 and
-//! every few episodes; resumable like a training run, through the same driver.
+//! every few episodes; resumable like a training run, through the same driver. With
+//! `run.learner = "mappo"` the checkpoint is a MAPPO learner's and the budget is
+//! `[mappo-finetune]`'s PPO iterations ([`crate::mappo_train`]); the fine-tuning starts from
+//! zeroed Adam moments (the checkpoint's belong to its own training) and anneals the learning
+//! rate over its own iterations.
 use std::path::{Path, PathBuf};
 
 use chrono_maddpg::Maddpg;
-use chrono_meta::{stream, EvalRow, Reporter, Stream, TrainState};
+use chrono_mappo::Mappo;
+use chrono_meta::{stream, EvalRow, Stream, TrainState};
 
-use crate::config::Resolved;
+use crate::config::{LearnerKind, Resolved};
 use crate::csv_log::CsvLog;
 use crate::dir::{self, RunKind, CHECKPOINT, CONFIG, RUNS};
-use crate::driver::{self, Ending, Job, Unit};
+use crate::driver::{self, Ending, Job, MetaReporter, Protocol, Unit, Units};
 use crate::error::{checkpoint_error, Error, Result};
-use crate::state::{self, Header};
+use crate::mappo_state::MappoState;
+use crate::state::{self, Header, Saved};
 
 /// The fine-tuning seed when none is given: fixed, as `chrono train` takes `run.seed` from its
 /// config, so that one command always gives the same run.
@@ -116,18 +122,41 @@ pub struct Outcome {
     pub task: usize,
     /// Where it started (a checkpoint path or `random`).
     pub source: String,
+    /// What it counts (episodes for MADDPG, PPO iterations for MAPPO).
+    pub unit: Unit,
     /// How it ended; `None` when a resumed run had already finished.
     pub ending: Option<Ending>,
 }
 
-fn spec(r: &Resolved, obs_dim: usize) -> state::Spec<'_> {
-    state::Spec {
-        maddpg: &r.cfg.maddpg,
-        schedule: &r.cfg.schedule,
-        n_agents: r.cfg.env.agents,
-        obs_dim,
-        command: "eval",
-        kind: "finetune",
+fn spec(r: &Resolved, obs_dim: usize) -> state::Spec<'_, TrainState> {
+    state::Spec::maddpg(&r.cfg.maddpg, &r.cfg.schedule, r.cfg.env.agents, obs_dim, "eval", "finetune")
+}
+
+/// The `kind` of a MAPPO fine-tuning run's states.
+const MAPPO_KIND: &str = "mappo-finetune";
+
+/// What a fine-tuning run counts, for `r`'s learner.
+fn unit(r: &Resolved) -> Unit {
+    match r.cfg.run.learner {
+        LearnerKind::Maddpg => Unit::Episodes,
+        LearnerKind::Mappo => Unit::Iterations,
+    }
+}
+
+/// The MAPPO learner a fine-tuning starts from: the checkpoint's (its Adam moments zeroed) or
+/// fresh weights from the run's init stream.
+fn mappo_start(r: &Resolved, from: &Start, seed: u64) -> Result<Mappo> {
+    let n = r.cfg.env.agents;
+    let d = chrono_env::obs_dim(n);
+    match from {
+        Start::Checkpoint(p) => {
+            let bytes = std::fs::read(p).map_err(|e| Error::Usage(format!("--checkpoint {}: {e}", p.display())))?;
+            let mut m = Mappo::from_bytes(&r.cfg.mappo, &bytes, n, d)
+                .map_err(|e| Error::Usage(format!("--checkpoint {}: {e}", p.display())))?;
+            m.reset_optimizer();
+            Ok(m)
+        }
+        Start::Random => Ok(r.cfg.mappo.init(n, d, &mut stream(seed, Stream::Init, 0))?),
     }
 }
 
@@ -138,7 +167,15 @@ pub fn start(r: &Resolved, from: &Start, out: Option<&Path>, stop_after: Option<
     let task = r.cfg.tasks.task.unwrap_or_default();
     let n = r.cfg.env.agents;
     let mut env = r.env.init(r.task)?;
+    if let Start::Checkpoint(p) = from {
+        crate::checkpoints::check_learner("--checkpoint", p, r.cfg.run.learner)?;
+    }
+    let mappo = match r.cfg.run.learner {
+        LearnerKind::Mappo => Some(mappo_start(r, from, seed)?),
+        LearnerKind::Maddpg => None,
+    };
     let maddpg = match from {
+        _ if mappo.is_some() => None,
         Start::Checkpoint(p) => {
             // An observation of another size (env.context, env.goal-direction) is a config
             // mismatch, not a corrupt file: say which keys decide it.
@@ -154,22 +191,31 @@ pub fn start(r: &Resolved, from: &Start, out: Option<&Path>, stop_after: Option<
                     )));
                 }
             }
-            Maddpg::load(&r.cfg.maddpg, p, n, env.obs_dim()).map_err(|e| checkpoint_error("--checkpoint", e))?
+            Some(Maddpg::load(&r.cfg.maddpg, p, n, env.obs_dim()).map_err(|e| checkpoint_error("--checkpoint", e))?)
         }
-        Start::Random => r.cfg.maddpg.init(n, env.obs_dim(), &mut stream(seed, Stream::Init, 0))?,
+        Start::Random => Some(r.cfg.maddpg.init(n, env.obs_dim(), &mut stream(seed, Stream::Init, 0))?),
     };
     let source = from.source();
-    let mut toml_text = toml::to_string(&r.cfg).map_err(|e| crate::fault!("serialize the resolved config: {e}"))?;
+    let mut toml_text = r.cfg.to_run_toml().map_err(|e| crate::fault!("serialize the resolved config: {e}"))?;
     toml_text.insert_str(0, &format!("{SOURCE_LINE}{source}\n"));
     let dir = dir::create(out, &format!("{}__eval-task{task}", from.name()), seed, &toml_text)?;
     eprintln!("{}", crate::references::write(&dir, &mut env, &[r.task], &r.cfg.eval, &r.planner)?);
-    let learner = chrono_meta::finetune_learner(maddpg, &r.cfg.schedule, &r.cfg.finetune)?;
-    let state = TrainState::train(learner, seed);
     let curve = dir.join(dir::finetune_csv(task));
-    let csv = CsvLog::create(&curve, &Unit::Episodes.header())?;
+    let csv = CsvLog::create(&curve, &unit(r).header())?;
     eprintln!("run directory: {} (seed {seed})", dir.display());
-    let ending = go(r, &dir, state, csv, None, r.cfg.finetune.checkpoint_every, stop_after)?;
-    Ok(Outcome { dir: dir.to_path_buf(), curve, task, source, ending: Some(ending) })
+    let ending = match (maddpg, mappo) {
+        (Some(maddpg), _) => {
+            let learner = chrono_meta::finetune_learner(maddpg, &r.cfg.schedule, &r.cfg.finetune)?;
+            let state = TrainState::train(learner, seed);
+            go(r, &dir, state, csv, None, r.cfg.finetune.checkpoint_every, stop_after)?
+        }
+        (None, Some(mappo)) => {
+            let state = MappoState::new(mappo, &r.env, r.task, seed)?;
+            go(r, &dir, state, csv, None, r.cfg.mappo_finetune.checkpoint_every, stop_after)?
+        }
+        (None, None) => return Err(crate::fault!("no learner to fine-tune")),
+    };
+    Ok(Outcome { dir: dir.to_path_buf(), curve, task, source, unit: unit(&r), ending: Some(ending) })
 }
 
 /// Continue the fine-tuning run in `dir` from its newest saved state; `every` overrides its
@@ -193,7 +239,7 @@ pub fn resume(dir: &Path, every: Option<u64>, stop_after: Option<u64>) -> Result
     let text = std::fs::read_to_string(&cfg_path).unwrap_or_default();
     let source = text.lines().next().and_then(|l| l.strip_prefix(SOURCE_LINE)).unwrap_or("the saved state").to_string();
     if dir::finished(dir) {
-        return Ok(Outcome { dir: dir.to_path_buf(), curve, task, source, ending: None });
+        return Ok(Outcome { dir: dir.to_path_buf(), curve, task, source, unit: Unit::Episodes, ending: None });
     }
     let r = crate::config::load(&cfg_path, &[], &[])?.for_finetuning();
     if r.cfg.tasks.task != Some(task) {
@@ -204,43 +250,102 @@ pub fn resume(dir: &Path, every: Option<u64>, stop_after: Option<u64>) -> Result
             r.cfg.tasks.task.map(|t| t.to_string()).unwrap_or_else(|| "(none)".into())
         )));
     }
-    let env = r.env.init(r.task)?;
     state::clean_partial(dir);
-    let (st, h, at) = state::load_newest(dir, &spec(&r, env.obs_dim()))?.ok_or_else(|| {
+    let ending = match r.cfg.run.learner {
+        LearnerKind::Maddpg => {
+            let every = every.unwrap_or(r.cfg.finetune.checkpoint_every);
+            resume_with::<TrainState>(&r, dir, &curve, every, stop_after)?
+        }
+        LearnerKind::Mappo => {
+            let every = every.unwrap_or(r.cfg.mappo_finetune.checkpoint_every);
+            resume_with::<MappoState>(&r, dir, &curve, every, stop_after)?
+        }
+    };
+    Ok(Outcome { dir: dir.to_path_buf(), curve, task, source, unit: unit(&r), ending: Some(ending) })
+}
+
+/// Continue the fine-tuning in `dir` from its newest state.
+fn resume_with<S: Protocolled>(
+    r: &Resolved,
+    dir: &Path,
+    curve: &Path,
+    every: u64,
+    stop_after: Option<u64>,
+) -> Result<Ending> {
+    let (st, h, at) = state::load_newest(dir, &S::spec(r)?)?.ok_or_else(|| {
         crate::fault!("{}: no saved state (the run stopped before its first one); start it again", dir.display())
     })?;
-    eprintln!("resuming {} from {} ({} episodes done)", dir.display(), at.display(), st.done);
-    let csv = CsvLog::resume(&curve, &Unit::Episodes.header(), h.csv_rows)?;
-    let done = st.done;
-    let every = every.unwrap_or(r.cfg.finetune.checkpoint_every);
-    let ending = go(&r, dir, st, csv, Some((done, at)), every, stop_after)?;
-    Ok(Outcome { dir: dir.to_path_buf(), curve, task, source, ending: Some(ending) })
+    let u = unit(r);
+    eprintln!("resuming {} from {} ({} {} done)", dir.display(), at.display(), st.done(), u.name());
+    let csv = CsvLog::resume(curve, &u.header(), h.csv_rows)?;
+    let done = st.done();
+    go(r, dir, st, csv, Some((done, at)), every, stop_after)
+}
+
+/// A fine-tuning state with its learner's protocol and the spec its states load with.
+trait Protocolled: Saved {
+    /// The budget in units.
+    fn total(r: &Resolved) -> u64;
+    /// The `kind` of the states.
+    fn kind() -> &'static str;
+    /// The spec its states load with.
+    fn spec(r: &Resolved) -> Result<state::Spec<'_, Self>>;
+    /// The protocol.
+    fn protocol(st: &mut Self, r: &Resolved, rep: &mut dyn Units<Self>) -> Result<EvalRow>;
+}
+
+impl Protocolled for TrainState {
+    fn total(r: &Resolved) -> u64 {
+        r.cfg.finetune.episodes
+    }
+    fn kind() -> &'static str {
+        "finetune"
+    }
+    fn spec(r: &Resolved) -> Result<state::Spec<'_, Self>> {
+        Ok(spec(r, r.env.init(r.task)?.obs_dim()))
+    }
+    fn protocol(st: &mut Self, r: &Resolved, rep: &mut dyn Units<Self>) -> Result<EvalRow> {
+        let mut env = r.env.init(r.task)?;
+        Ok(chrono_meta::finetune_from(st, &mut env, r.task, &r.cfg.finetune, &r.cfg.eval, &mut MetaReporter(rep))?)
+    }
+}
+
+impl Protocolled for MappoState {
+    fn total(r: &Resolved) -> u64 {
+        r.cfg.mappo_finetune.iterations
+    }
+    fn kind() -> &'static str {
+        MAPPO_KIND
+    }
+    fn spec(r: &Resolved) -> Result<state::Spec<'_, Self>> {
+        Ok(crate::training::mappo_spec(r, "eval", MAPPO_KIND))
+    }
+    fn protocol(st: &mut Self, r: &Resolved, rep: &mut dyn Units<Self>) -> Result<EvalRow> {
+        crate::mappo_train::train_from(st, &r.env, r.task, &r.cfg.mappo_finetune, &r.cfg.eval, rep)
+    }
 }
 
 /// Fine-tune from `state` to the end (or a stop).
-fn go(
+fn go<S: Protocolled>(
     r: &Resolved,
     dir: &Path,
-    state: TrainState,
+    state: S,
     csv: CsvLog,
     saved: Option<(u64, PathBuf)>,
     every: u64,
     stop_after: Option<u64>,
 ) -> Result<Ending> {
-    let env = r.env.init(r.task)?;
-    let protocol = |st: &mut TrainState, rep: &mut dyn Reporter| -> chrono_meta::Result<EvalRow> {
-        let mut env = env.clone();
-        chrono_meta::finetune_from(st, &mut env, r.task, &r.cfg.finetune, &r.cfg.eval, rep)
-    };
+    let protocol = |st: &mut S, rep: &mut dyn Units<S>| S::protocol(st, r, rep);
+    let protocol: &Protocol<'_, S> = &protocol;
     let job = Job {
         dir,
-        header: Header { command: "eval".into(), kind: "finetune".into(), csv_rows: 0 },
-        unit: Unit::Episodes,
-        total: r.cfg.finetune.episodes,
+        header: Header { command: "eval".into(), kind: S::kind().into(), csv_rows: 0 },
+        unit: unit(r),
+        total: S::total(r),
         every,
         stop_after,
-        spec: spec(r, env.obs_dim()),
-        protocol: &protocol,
+        spec: S::spec(r)?,
+        protocol,
     };
     driver::run(&job, state, csv, saved)
 }

@@ -4,14 +4,15 @@
 //! a temp folder `state/.state-<unit>.tmp-<pid>-...` (removed on any error), each fsynced, then the folder is renamed to
 //! `state/state-<unit>` (10 digits) and `state/` is fsynced. It holds
 //!
-//! - the blobs of the training state, one file each, named and written by chrono-meta
-//!   (`TrainState::blobs`: `theta.safetensors`, `incumbent.safetensors`,
-//!   `learner-<k>.safetensors`, `replay-<k>.bin`);
+//! - the blobs of the training state, one file each, named and written by the state
+//!   ([`Saved::blobs`]: for MADDPG chrono-meta's `TrainState::blobs`, `theta.safetensors`,
+//!   `incumbent.safetensors`, `learner-<k>.safetensors`, `replay-<k>.bin`; for MAPPO
+//!   [`crate::mappo_state`]'s `mappo.safetensors` and `worlds.bin`);
 //! - `config.toml`: the run's config when the state was written (the first state is written
 //!   before the first unit), so `--resume` can refuse a config edited since, naming the key;
 //! - `state.toml`, written last: the format, command and kind, the CSV rows written so far,
-//!   the training state's manifest (chrono-meta's `StateManifest`: units done, wall-clock
-//!   seconds, counters, stream positions), and the byte length and hash (FNV-1a 64 over 64-bit
+//!   the training state's manifest ([`Saved::Manifest`]: units done, wall-clock seconds,
+//!   counters, stream positions), and the byte length and hash (FNV-1a 64 over 64-bit
 //!   words) of every other file.
 //!
 //! Loading checks every length and hash before it parses anything, so a truncated or corrupt
@@ -21,10 +22,13 @@ use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use std::collections::BTreeMap;
+
 use crate::error::{Context, Error, Result};
 use crate::fault;
 use chrono_maddpg::MaddpgConfig;
-use chrono_meta::{Schedule, StateManifest, StateSpec, TrainState};
+use chrono_meta::{Schedule, StateSpec, TrainState};
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 /// The folder of a run's states.
@@ -43,7 +47,7 @@ use crate::dir::CONFIG;
 pub struct Header {
     /// `train` or `eval`.
     pub command: String,
-    /// `maddpg`, `dr`, `meta` (train) or `finetune` (eval).
+    /// `maddpg`, `dr`, `meta`, `mappo` (train) or `finetune`, `mappo-finetune` (eval).
     pub kind: String,
     /// Data rows of the run's CSV when the state was written.
     pub csv_rows: u64,
@@ -59,14 +63,53 @@ struct FileSum {
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
-struct Manifest {
+struct Manifest<M> {
     format: String,
     #[serde(flatten)]
     header: Header,
-    /// The training state's own manifest (chrono-meta's): its keys sit beside the header's.
+    /// The training state's own manifest: its keys sit beside the header's.
     #[serde(flatten)]
-    state: StateManifest,
+    state: M,
     file: Vec<FileSum>,
+}
+
+/// A training state as the driver saves it and the run's checkpoint comes from it, whichever
+/// learner it belongs to: MADDPG's protocols' [`TrainState`], or a MAPPO run's
+/// [`crate::mappo_state::MappoState`].
+pub trait Saved: Sized {
+    /// The state's own keys of `state.toml` (counters, stream positions): flattened beside
+    /// the header.
+    type Manifest: Serialize + DeserializeOwned;
+    /// Units done (the driver's count: episodes, epochs or PPO iterations).
+    fn done(&self) -> u64;
+    /// Env steps taken by training so far (all learners).
+    fn env_steps(&self) -> u64;
+    /// The manifest of this state.
+    fn manifest(&self) -> Self::Manifest;
+    /// The blobs of this state, `(file name, bytes)`, each serialized only when reached.
+    fn blobs(&self) -> Box<dyn Iterator<Item = Result<(String, Vec<u8>)>> + '_>;
+    /// Write the finished run's checkpoint (`checkpoint.safetensors`) to `path`.
+    fn write_checkpoint(&self, path: &Path) -> Result<()>;
+}
+
+impl Saved for TrainState {
+    type Manifest = chrono_meta::StateManifest;
+    fn done(&self) -> u64 {
+        self.done
+    }
+    fn env_steps(&self) -> u64 {
+        TrainState::env_steps(self)
+    }
+    fn manifest(&self) -> Self::Manifest {
+        TrainState::manifest(self)
+    }
+    fn blobs(&self) -> Box<dyn Iterator<Item = Result<(String, Vec<u8>)>> + '_> {
+        Box::new(TrainState::blobs(self).map(|b| b.map_err(Error::from)))
+    }
+    fn write_checkpoint(&self, path: &Path) -> Result<()> {
+        // Theta for pre-training, the learner for single-task training and fine-tuning.
+        Ok(self.trained().save(path)?)
+    }
 }
 
 /// FNV-1a, 64 bits, over little-endian 64-bit words (a tail shorter than 8 bytes is padded
@@ -199,10 +242,10 @@ pub fn list(run_dir: &Path) -> Vec<(u64, PathBuf)> {
 
 /// Write `state` as `run_dir/state/state-<done>` (atomically, see the module docs) and keep the
 /// newest [`KEEP`]. Returns the folder.
-pub fn save(run_dir: &Path, state: &TrainState, header: &Header) -> Result<PathBuf> {
+pub fn save<S: Saved>(run_dir: &Path, state: &S, header: &Header) -> Result<PathBuf> {
     let states = run_dir.join(DIR);
     std::fs::create_dir_all(&states).with_context(|| format!("{}: cannot create", states.display()))?;
-    let name = format!("state-{:010}", state.done);
+    let name = format!("state-{:010}", state.done());
     // Removed on every error path (a full disk, a failed fsync): nothing half-written stays.
     let guard = chrono_files::TempPath::dir_in(&states, &name).map_err(|e| fault!("{e}"))?;
     let tmp = guard.path().to_path_buf();
@@ -233,42 +276,64 @@ pub fn save(run_dir: &Path, state: &TrainState, header: &Header) -> Result<PathB
     Ok(dst)
 }
 
+/// Rebuilds a state from its manifest keys and its blobs (by file name), with what the run's
+/// config says the learner is.
+pub type Restore<'a, S> = dyn Fn(&<S as Saved>::Manifest, &BTreeMap<String, Vec<u8>>) -> Result<S> + 'a;
+
 /// What [`load`] needs from the config.
-pub struct Spec<'a> {
-    /// `[maddpg]`.
-    pub maddpg: &'a MaddpgConfig,
-    /// `[schedule]`.
-    pub schedule: &'a Schedule,
-    /// Agents.
-    pub n_agents: usize,
-    /// Floats per observation.
-    pub obs_dim: usize,
+pub struct Spec<'a, S: Saved> {
     /// The header the state must have (its `csv_rows` is ignored).
     pub command: &'a str,
     /// `kind` it must have.
     pub kind: &'a str,
+    /// How a state of this run is rebuilt.
+    pub restore: Box<Restore<'a, S>>,
+}
+
+impl<'a> Spec<'a, TrainState> {
+    /// The spec of a MADDPG run's states: chrono-meta's `TrainState::from_saved` with the
+    /// run's `[maddpg]`, `[schedule]` and sizes.
+    pub fn maddpg(
+        maddpg: &'a MaddpgConfig,
+        schedule: &'a Schedule,
+        n_agents: usize,
+        obs_dim: usize,
+        command: &'a str,
+        kind: &'a str,
+    ) -> Self {
+        let restore = move |m: &chrono_meta::StateManifest, data: &BTreeMap<String, Vec<u8>>| {
+            let spec = StateSpec { maddpg, schedule, n_agents, obs_dim };
+            TrainState::from_saved(m, data, &spec).map_err(Error::from)
+        };
+        Spec { command, kind, restore: Box::new(restore) }
+    }
 }
 
 /// Load the state in folder `dir`, checked against `spec`.
-pub fn load(dir: &Path, spec: &Spec<'_>) -> Result<(TrainState, Header)> {
+pub fn load<S: Saved>(dir: &Path, spec: &Spec<'_, S>) -> Result<(S, Header)> {
     let mp = dir.join(MANIFEST);
     let text = std::fs::read_to_string(&mp).with_context(|| format!("{}: cannot read", mp.display()))?;
-    let m: Manifest = toml::from_str(&text).map_err(|e| fault!("{}: {}", mp.display(), e.message().trim()))?;
-    if m.format != FORMAT {
-        return Err(fault!("{}: format {:?}, expected {FORMAT:?}", mp.display(), m.format));
+    // The header first, so that a state of another kind (another learner's) is named as such
+    // before its manifest keys are read as this one's.
+    let head: toml::Table =
+        text.parse().map_err(|e: toml::de::Error| fault!("{}: {}", mp.display(), e.message().trim()))?;
+    let key = |k: &str| head.get(k).and_then(|v| v.as_str()).unwrap_or_default().to_string();
+    let (format, command, kind) = (key("format"), key("command"), key("kind"));
+    if format != FORMAT {
+        return Err(fault!("{}: format {format:?}, expected {FORMAT:?}", mp.display()));
     }
-    if m.header.command != spec.command || m.header.kind != spec.kind {
+    if command != spec.command || kind != spec.kind {
         return Err(fault!(
-            "{}: a state of `chrono {}` ({}), this run is `chrono {}` ({})",
+            "{}: a state of `chrono {command}` ({kind}), this run is `chrono {}` ({})",
             mp.display(),
-            m.header.command,
-            m.header.kind,
             spec.command,
             spec.kind
         ));
     }
+    let m: Manifest<S::Manifest> =
+        toml::from_str(&text).map_err(|e| fault!("{}: {}", mp.display(), e.message().trim()))?;
     // Every file whole and unchanged before anything is parsed.
-    let mut data = std::collections::BTreeMap::new();
+    let mut data = BTreeMap::new();
     for f in &m.file {
         let p = dir.join(&f.name);
         let bytes = std::fs::read(&p).with_context(|| format!("{}: cannot read", p.display()))?;
@@ -289,16 +354,14 @@ pub fn load(dir: &Path, spec: &Spec<'_>) -> Result<(TrainState, Header)> {
     if let (Some(pinned), Some(run_dir)) = (data.get(CONFIG), dir.parent().and_then(Path::parent)) {
         check_pinned(run_dir, pinned, dir)?;
     }
-    let meta_spec =
-        StateSpec { maddpg: spec.maddpg, schedule: spec.schedule, n_agents: spec.n_agents, obs_dim: spec.obs_dim };
-    let state = TrainState::from_saved(&m.state, &data, &meta_spec).map_err(|e| fault!("{}: {e}", dir.display()))?;
+    let state = (spec.restore)(&m.state, &data).map_err(|e| fault!("{}: {e}", dir.display()))?;
     Ok((state, m.header))
 }
 
 /// The newest state of `run_dir` that loads, with a warning on stderr for each newer one that
 /// does not (a kill or a crash while it was written, or a damaged file). `None` if the run has
 /// no state at all; an error if it has some and none loads.
-pub fn load_newest(run_dir: &Path, spec: &Spec<'_>) -> Result<Option<(TrainState, Header, PathBuf)>> {
+pub fn load_newest<S: Saved>(run_dir: &Path, spec: &Spec<'_, S>) -> Result<Option<(S, Header, PathBuf)>> {
     let states = list(run_dir);
     if states.is_empty() {
         return Ok(None);

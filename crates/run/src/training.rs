@@ -1,19 +1,21 @@
 //! A `chrono train` run: single-task MADDPG (`run.kind = "maddpg"`), or pre-training on the
-//! training tasks with domain randomization (`"dr"`) or Reptile-MADDPG (`"meta"`). Started
-//! fresh ([`start`]) it claims a run directory, writes the resolved config, the references and
-//! a first state; resumed ([`resume`]) it continues from the newest saved state, exactly.
+//! training tasks with domain randomization (`"dr"`) or Reptile-MADDPG (`"meta"`), or
+//! single-task MAPPO (`run.learner = "mappo"`, [`crate::mappo_train`]). Started fresh
+//! ([`start`]) it claims a run directory, writes the resolved config, the references and a
+//! first state; resumed ([`resume`]) it continues from the newest saved state, exactly.
 //! Status lines go to stderr; the summary line is the caller's.
 use std::path::{Path, PathBuf};
 
 use chrono_env::{Env, Task};
-use chrono_meta::{stream, EvalRow, Learner, Method, Reporter, Stream, TrainState};
+use chrono_meta::{stream, EvalRow, Learner, Method, Stream, TrainState};
 
-use crate::config::{Kind, Resolved};
+use crate::config::{Kind, LearnerKind, Resolved};
 use crate::csv_log::CsvLog;
 use crate::dir::{self, RunKind, TRAIN_CSV};
-use crate::driver::{self, Ending, Job, Unit};
+use crate::driver::{self, Ending, Job, MetaReporter, Protocol, Unit, Units};
 use crate::error::{Context, Error, Result};
-use crate::state::{self, Header};
+use crate::mappo_state::MappoState;
+use crate::state::{self, Header, Saved};
 
 /// A finished or stopped training run.
 pub struct Outcome {
@@ -40,7 +42,11 @@ impl Parts {
     fn new(r: &Resolved) -> Result<Self> {
         let n = r.cfg.env.agents;
         let env = r.env.init(r.task)?;
+        let mappo = &r.cfg.mappo_train;
         let (tasks, unit, total, every) = match r.cfg.run.kind {
+            _ if r.cfg.run.learner == LearnerKind::Mappo => {
+                (vec![r.task], Unit::Iterations, mappo.iterations, mappo.checkpoint_every)
+            }
             Kind::Maddpg => (vec![r.task], Unit::Episodes, r.cfg.train.episodes, r.cfg.train.checkpoint_every),
             Kind::Dr | Kind::Meta => (
                 r.split.train.iter().map(|&t| Task::from_index(n, t)).collect::<Result<_, _>>()?,
@@ -49,7 +55,8 @@ impl Parts {
                 r.cfg.pretrain.checkpoint_every,
             ),
         };
-        Ok(Parts { n, env, tasks, unit, total, every, kind: r.cfg.run.kind.name() })
+        let kind = if r.cfg.run.learner == LearnerKind::Mappo { MAPPO_KIND } else { r.cfg.run.kind.name() };
+        Ok(Parts { n, env, tasks, unit, total, every, kind })
     }
 
     fn method(r: &Resolved) -> Method {
@@ -70,38 +77,37 @@ impl Parts {
         })
     }
 
-    fn spec<'a>(&'a self, r: &'a Resolved) -> state::Spec<'a> {
-        state::Spec {
-            maddpg: &r.cfg.maddpg,
-            schedule: &r.cfg.schedule,
-            n_agents: self.n,
-            obs_dim: self.env.obs_dim(),
-            command: "train",
-            kind: self.kind,
-        }
+    fn spec<'a>(&'a self, r: &'a Resolved) -> state::Spec<'a, TrainState> {
+        state::Spec::maddpg(&r.cfg.maddpg, &r.cfg.schedule, self.n, self.env.obs_dim(), "train", self.kind)
     }
 
-    /// Drive the run from `state`.
-    fn go(
+    /// MADDPG's protocols (single task, DR, META) over chrono-meta.
+    fn maddpg_protocol<'a>(&'a self, r: &'a Resolved) -> Box<Protocol<'a, TrainState>> {
+        let method = Self::method(r);
+        Box::new(move |st: &mut TrainState, rep: &mut dyn Units<TrainState>| -> Result<EvalRow> {
+            let mut env = self.env.clone();
+            let (tasks, eval, rep) = (&self.tasks, &r.cfg.eval, &mut MetaReporter(rep));
+            Ok(match r.cfg.run.kind {
+                Kind::Maddpg => chrono_meta::train_from(st, &mut env, tasks, tasks, &r.cfg.train, eval, rep)?,
+                Kind::Dr | Kind::Meta => {
+                    chrono_meta::pretrain_from(method, st, &env, tasks, &r.cfg.pretrain, eval, rep)?
+                }
+            })
+        })
+    }
+
+    /// Drive the run from `state` (fresh, or loaded with `saved`).
+    #[allow(clippy::too_many_arguments)]
+    fn go<S: Saved>(
         &self,
-        r: &Resolved,
         dir: &Path,
-        state: TrainState,
+        spec: state::Spec<'_, S>,
+        protocol: &Protocol<'_, S>,
+        state: S,
         csv: CsvLog,
         saved: Option<(u64, PathBuf)>,
         stop_after: Option<u64>,
     ) -> Result<Ending> {
-        let method = Self::method(r);
-        let protocol = |st: &mut TrainState, rep: &mut dyn Reporter| -> chrono_meta::Result<EvalRow> {
-            let mut env = self.env.clone();
-            let (tasks, eval) = (&self.tasks, &r.cfg.eval);
-            match r.cfg.run.kind {
-                Kind::Maddpg => chrono_meta::train_from(st, &mut env, tasks, tasks, &r.cfg.train, eval, rep),
-                Kind::Dr | Kind::Meta => {
-                    chrono_meta::pretrain_from(method, st, &env, tasks, &r.cfg.pretrain, eval, rep)
-                }
-            }
-        };
         let job = Job {
             dir,
             header: Header { command: "train".into(), kind: self.kind.into(), csv_rows: 0 },
@@ -109,26 +115,98 @@ impl Parts {
             total: self.total,
             every: self.every,
             stop_after,
-            spec: self.spec(r),
-            protocol: &protocol,
+            spec,
+            protocol,
         };
         driver::run(&job, state, csv, saved)
     }
+
+    /// Continue the run in `dir` with `csv` from its newest state, or from the start when
+    /// `fresh` (a new run) or when it has none.
+    #[allow(clippy::too_many_arguments)]
+    fn drive<'s, S: Saved>(
+        &'s self,
+        r: &'s Resolved,
+        dir: &Path,
+        spec: impl Fn() -> state::Spec<'s, S>,
+        protocol: &Protocol<'_, S>,
+        fresh: impl Fn(u64) -> Result<S>,
+        resuming: bool,
+        stop_after: Option<u64>,
+    ) -> Result<Ending> {
+        let seed = r.cfg.run.seed.context("the resolved config has no run.seed")?;
+        let found = if resuming { state::load_newest(dir, &spec())? } else { None };
+        let (state, rows, saved) = match found {
+            Some((st, h, at)) => {
+                eprintln!("resuming {} from {} ({} {} done)", dir.display(), at.display(), st.done(), self.unit.name());
+                let done = st.done();
+                (st, h.csv_rows, Some((done, at)))
+            }
+            None => {
+                if resuming {
+                    // Killed before its first state: start again (the same seed gives the same run).
+                    eprintln!("{}: no saved state; starting the run again", dir.display());
+                }
+                (fresh(seed)?, 0, None)
+            }
+        };
+        let csv = if resuming {
+            CsvLog::resume(&dir.join(TRAIN_CSV), &self.unit.header(), rows)?
+        } else {
+            CsvLog::create(&dir.join(TRAIN_CSV), &self.unit.header())?
+        };
+        if !resuming {
+            eprintln!("run directory: {} (seed {seed})", dir.display());
+        }
+        self.go(dir, spec(), protocol, state, csv, saved, stop_after)
+    }
+
+    /// Start (`resuming` false) or continue the run in `dir`, with its learner.
+    fn run(&self, r: &Resolved, dir: &Path, resuming: bool, stop_after: Option<u64>) -> Result<Ending> {
+        match r.cfg.run.learner {
+            LearnerKind::Maddpg => {
+                let protocol = self.maddpg_protocol(r);
+                let fresh = |seed| self.fresh(r, seed);
+                self.drive(r, dir, || self.spec(r), &*protocol, fresh, resuming, stop_after)
+            }
+            LearnerKind::Mappo => {
+                let protocol = |st: &mut MappoState, rep: &mut dyn Units<MappoState>| {
+                    let budget = &r.cfg.mappo_train;
+                    crate::mappo_train::train_from(st, &r.env, r.task, budget, &r.cfg.eval, rep)
+                };
+                let fresh = |seed| {
+                    let learner = r.cfg.mappo.init(self.n, self.env.obs_dim(), &mut stream(seed, Stream::Init, 0))?;
+                    MappoState::new(learner, &r.env, r.task, seed)
+                };
+                let spec = || mappo_spec(r, "train", MAPPO_KIND);
+                self.drive(r, dir, spec, &protocol, fresh, resuming, stop_after)
+            }
+        }
+    }
+}
+
+/// The `kind` of a MAPPO training run's states.
+const MAPPO_KIND: &str = "mappo";
+
+/// What a MAPPO run's states are loaded with: `MappoState::restore` with the run's `[mappo]`,
+/// world and task.
+pub(crate) fn mappo_spec<'a>(r: &'a Resolved, command: &'a str, kind: &'a str) -> state::Spec<'a, MappoState> {
+    let restore = move |m: &crate::mappo_state::MappoManifest, data: &std::collections::BTreeMap<String, Vec<u8>>| {
+        MappoState::restore(m, data, &r.cfg.mappo, &r.env, r.task)
+    };
+    state::Spec { command, kind, restore: Box::new(restore) }
 }
 
 /// Start a training run of `r` (whose `run.seed` is set) in `out`, or in a new directory under
 /// `runs/` named after `name`.
 pub fn start(r: &Resolved, name: &str, out: Option<&Path>, stop_after: Option<u64>) -> Result<Outcome> {
     let seed = r.cfg.run.seed.context("the resolved config has no run.seed")?;
-    let toml_text = toml::to_string(&r.cfg).map_err(|e| crate::fault!("serialize the resolved config: {e}"))?;
+    let toml_text = r.cfg.to_run_toml().map_err(|e| crate::fault!("serialize the resolved config: {e}"))?;
     let dir = dir::create(out, name, seed, &toml_text)?;
     let p = Parts::new(r)?;
     let mut env = p.env.clone();
     eprintln!("{}", crate::references::write(&dir, &mut env, &p.tasks, &r.cfg.eval, &r.planner)?);
-    let state = p.fresh(r, seed)?;
-    let csv = CsvLog::create(&dir.join(TRAIN_CSV), &p.unit.header())?;
-    eprintln!("run directory: {} (seed {seed})", dir.display());
-    let ending = p.go(r, &dir, state, csv, None, stop_after)?;
+    let ending = p.run(r, &dir, false, stop_after)?;
     Ok(Outcome { dir: dir.to_path_buf(), unit: p.unit, ending: Some(ending) })
 }
 
@@ -151,25 +229,12 @@ pub fn resume(dir: &Path, every: Option<u64>, stop_after: Option<u64>) -> Result
         return Ok(Outcome { dir: dir.to_path_buf(), unit: Unit::Episodes, ending: None });
     }
     let r = crate::config::load(&cfg_path, &[], &[])?;
+    r.cfg.run.seed.context("config.toml has no run.seed")?;
     let mut p = Parts::new(&r)?;
     if let Some(n) = every {
         p.every = n;
     }
     state::clean_partial(dir);
-    let (state, rows, saved) = match state::load_newest(dir, &p.spec(&r))? {
-        Some((st, h, at)) => {
-            eprintln!("resuming {} from {} ({} {} done)", dir.display(), at.display(), st.done, p.unit.name());
-            let done = st.done;
-            (st, h.csv_rows, Some((done, at)))
-        }
-        None => {
-            // Killed before its first state: start again (the same seed gives the same run).
-            eprintln!("{}: no saved state; starting the run again", dir.display());
-            let seed = r.cfg.run.seed.context("config.toml has no run.seed")?;
-            (p.fresh(&r, seed)?, 0, None)
-        }
-    };
-    let csv = CsvLog::resume(&dir.join(TRAIN_CSV), &p.unit.header(), rows)?;
-    let ending = p.go(&r, dir, state, csv, saved, stop_after)?;
+    let ending = p.run(&r, dir, true, stop_after)?;
     Ok(Outcome { dir: dir.to_path_buf(), unit: p.unit, ending: Some(ending) })
 }

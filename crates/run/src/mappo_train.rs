@@ -1,0 +1,138 @@
+//! MAPPO's protocol for `chrono train` (one task from random weights) and `chrono eval`
+//! (fine-tuning a MAPPO checkpoint, or random weights, on one task): PPO iterations on the
+//! batched world, the deterministic actor (its mean action) evaluated on the run's fixed
+//! evaluation episodes before the first iteration and every `eval-every` iterations, the
+//! learning rate annealed linearly over the run's iterations (`mappo.anneal-lr`).
+//!
+//! The unit is one PPO iteration: a rollout of `mappo.envs` worlds for `mappo.rollout-steps`
+//! steps (`envs * rollout-steps` env steps, `envs * rollout-steps / env.episode-len`
+//! episodes), then `mappo.epochs` passes of `mappo.minibatches` updates. A fine-tuning's
+//! budget is counted the same way (`[mappo-finetune]`), not in MADDPG's episodes of one world:
+//! one iteration at the preset's 256 worlds plays 256 episodes, 6,400 env steps.
+
+use std::time::Instant;
+
+use chrono_env::{EnvConfig, Flow, Task};
+use chrono_meta::{EvalConfig, EvalRow};
+use serde::{Deserialize, Serialize};
+
+use crate::driver::Units;
+use crate::error::Result;
+use crate::mappo_state::MappoState;
+
+/// The budget of a MAPPO run, in PPO iterations: `[mappo-train]` (`chrono train`) and
+/// `[mappo-finetune]` (`chrono eval`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
+pub struct MappoBudget {
+    /// PPO iterations of the run; the learning rate anneals to 0 over them. Default 1,400 for
+    /// training (about 300 CPU s at 256 worlds, docs/experiments/how-fast-does-mappo-train.md),
+    /// 20 for fine-tuning.
+    pub iterations: u64,
+    /// Iterations between evaluation rows (a row is also written before the first). Default
+    /// 20 for training, 1 for fine-tuning.
+    pub eval_every: u64,
+    /// Iterations between saved states (`--resume`); 0 = none but the first and the one
+    /// written when stopped. Default 100 for training, 5 for fine-tuning.
+    pub checkpoint_every: u64,
+}
+
+impl Default for MappoBudget {
+    fn default() -> Self {
+        MappoBudget { iterations: 1400, eval_every: 20, checkpoint_every: 100 }
+    }
+}
+
+impl MappoBudget {
+    /// `[mappo-finetune]`'s defaults: 20 iterations (128,000 env steps at 256 worlds), an
+    /// evaluation after each.
+    pub fn finetune() -> Self {
+        MappoBudget { iterations: 20, eval_every: 1, checkpoint_every: 5 }
+    }
+
+    /// Check the values; an error is `(dotted key, value, what is allowed)` under `section`.
+    pub fn validate(&self, section: &str) -> std::result::Result<(), (String, String, String)> {
+        if self.iterations < 1 {
+            return Err((format!("{section}.iterations"), self.iterations.to_string(), "must be at least 1".into()));
+        }
+        if self.eval_every < 1 {
+            return Err((format!("{section}.eval-every"), self.eval_every.to_string(), "must be at least 1".into()));
+        }
+        Ok(())
+    }
+}
+
+/// Continue `st` (fresh from [`MappoState::new`], or loaded) until `budget.iterations` are done
+/// or the reporter says stop, evaluating on `task`'s episodes of `eval`. A fresh state reports
+/// a row before training; a resumed one continues after its last unit, so the rows it reports
+/// are exactly those an uninterrupted run would have reported from there. After every
+/// iteration the reporter gets [`Units::progress`], the row (every `eval_every` iterations and
+/// at the end) and then [`Units::checkpoint`] with the state.
+pub fn train_from(
+    st: &mut MappoState,
+    env: &EnvConfig,
+    task: Task,
+    budget: &MappoBudget,
+    eval: &EvalConfig,
+    rep: &mut dyn Units<MappoState>,
+) -> Result<EvalRow> {
+    let start = Instant::now();
+    let wall0 = st.wall_s;
+    let row = |st: &MappoState| -> Result<EvalRow> {
+        let mut actor = st.learner.actor(true)?;
+        let returns = chrono_mappo::evaluate_batched(env, task, eval.episodes, eval.seed, &mut actor)?;
+        Ok(EvalRow {
+            episodes: st.done,
+            env_steps: st.env_steps,
+            updates: st.learner.updates() - st.base_updates,
+            wall_s: wall0 + start.elapsed().as_secs_f64(),
+            eval: chrono_meta::stats::try_summarize(&returns)?,
+        })
+    };
+    let mut last = row(st)?;
+    // Resumed: the row of this unit is already out; it is only the return value.
+    let mut flow = if st.done > 0 { Flow::Continue } else { rep.row(&last)? };
+    while flow == Flow::Continue && st.done < budget.iterations {
+        let scale = st.learner.config().lr_scale(st.done, budget.iterations);
+        st.learner.set_lr_scale(scale);
+        let MappoState { learner, env: worlds, rollout, policy, minibatch, .. } = st;
+        let s = learner.iterate(worlds, rollout, policy, minibatch)?;
+        st.env_steps += s.env_steps;
+        st.done += 1;
+        flow = rep.progress(st.done, st.env_steps);
+        // A stop adds no row of its own: a resumed run then reports exactly the rows of an
+        // uninterrupted one.
+        if st.done % budget.eval_every == 0 || st.done == budget.iterations {
+            last = row(st)?;
+            let f = rep.row(&last)?;
+            if flow == Flow::Continue {
+                flow = f;
+            }
+        }
+        st.wall_s = wall0 + start.elapsed().as_secs_f64();
+        rep.checkpoint(st)?;
+    }
+    Ok(last)
+}
+
+#[cfg(test)]
+mod tests {
+    use chrono_env::{PerWorld, ScriptedPolicy, Task};
+    use chrono_meta::EvalConfig;
+
+    /// MAPPO's batched evaluation plays the episodes `references.csv` scores the scripted
+    /// controller on (chrono-meta's single-world evaluation): the same returns, episode by
+    /// episode, so a MAPPO curve and its yardsticks compare like with like.
+    #[test]
+    fn the_batched_evaluation_plays_the_references_episodes() {
+        let env = chrono_env::EnvConfig::default();
+        let task = Task::from_index(3, 4).unwrap();
+        let eval = EvalConfig { episodes: 7, ..Default::default() };
+        let mut scripted = PerWorld::new(ScriptedPolicy::new(task, env.scenario.beta));
+        let batched = chrono_mappo::evaluate_batched(&env, task, eval.episodes, eval.seed, &mut scripted).unwrap();
+        let mut single = env.init(task).unwrap();
+        let mut policy = ScriptedPolicy::new(task, env.scenario.beta);
+        let one = chrono_meta::evaluate_returns(&mut single, &[task], &mut policy, &eval).unwrap();
+        assert_eq!(batched, one);
+    }
+}

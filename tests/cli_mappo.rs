@@ -1,0 +1,214 @@
+//! The real `chrono train` / `chrono eval` binary with `run.learner = "mappo"` on tiny configs:
+//! the run directory, stopping and resuming bit for bit, fine-tuning, and the bad input that
+//! mixes the two learners (exit 2, the key or file named, nothing written).
+use std::path::{Path, PathBuf};
+
+#[path = "common/runs.rs"]
+mod runs;
+use runs::{assert_same_run, chrono, ok, s};
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("chrono-mappo-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn write(path: &Path, text: &str) {
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    std::fs::write(path, text).unwrap();
+}
+
+/// Six iterations of 16 worlds with 16-unit networks: a fraction of a second.
+const TINY: &str = r#"
+[run]
+learner = "mappo"
+seed = 3
+[tasks]
+task = 4
+[mappo]
+envs = 16
+hidden = 16
+[mappo-train]
+iterations = 6
+eval-every = 2
+checkpoint-every = 2
+[mappo-finetune]
+iterations = 4
+eval-every = 1
+checkpoint-every = 2
+[eval]
+episodes = 10
+"#;
+
+const TINY_MADDPG: &str = r#"
+[run]
+seed = 3
+[tasks]
+task = 4
+[train]
+episodes = 4
+eval-every = 2
+[schedule]
+warmup = 64
+[eval]
+episodes = 5
+[maddpg]
+batch-size = 32
+hidden = 16
+"#;
+
+fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// `chrono ARGS` must fail with exit 2, one line on stderr containing every one of `needles`,
+/// and leave `out` unwritten.
+fn refused(args: &[&str], out: &Path, needles: &[&str]) {
+    let o = chrono(args);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "chrono {args:?}: {e}");
+    assert_eq!(e.trim().lines().count(), 1, "one line: {e}");
+    for n in needles {
+        assert!(e.contains(n), "chrono {args:?}: {e:?} should contain {n:?}");
+    }
+    assert!(!out.exists(), "chrono {args:?} wrote {}", out.display());
+}
+
+#[test]
+fn a_mappo_run_writes_its_outputs_and_resumes_bit_for_bit() {
+    let cfg = tmp("cfg").join("tiny.toml");
+    write(&cfg, TINY);
+    let (whole, cut) = (tmp("whole"), tmp("cut"));
+    let o = ok(&["train", "--config", s(&cfg), "--out", s(&whole)]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.starts_with("6 iterations, 2400 env steps, 96 updates"), "{out}");
+    assert!(out.contains("scripted controller"), "{out}");
+    let csv = std::fs::read_to_string(whole.join("train.csv")).unwrap();
+    let firsts: Vec<&str> = csv.lines().map(|l| l.split(',').next().unwrap()).collect();
+    assert_eq!(firsts, ["iteration", "0", "2", "4", "6"], "{csv}");
+    let resolved = std::fs::read_to_string(whole.join("config.toml")).unwrap();
+    assert!(resolved.contains("learner = \"mappo\"") && resolved.contains("[mappo]"), "{resolved}");
+    for foreign in ["[maddpg]", "[schedule]", "[train]", "[finetune]", "[pretrain]"] {
+        assert!(!resolved.contains(foreign), "{foreign} in a MAPPO run's config:\n{resolved}");
+    }
+    let refs = std::fs::read_to_string(whole.join("references.csv")).unwrap();
+    assert!(refs.lines().any(|l| l.starts_with("scripted,")), "{refs}");
+    assert!(!whole.join("state").exists(), "a finished run keeps no states");
+
+    // Stopped after iteration 3 (between two evaluations), then resumed: the same run.
+    let o = chrono(&["train", "--config", s(&cfg), "--out", s(&cut), "--stop-after", "3"]);
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(cut.join("state/state-0000000003/worlds.bin").is_file(), "{}", stderr(&o));
+    assert!(!cut.join("checkpoint.safetensors").exists());
+    ok(&["train", "--resume", s(&cut)]);
+    assert_same_run(&whole, &cut, "train.csv");
+
+    // Fine-tuning the checkpoint on task 5, whole and stopped after iteration 1.
+    let (ft, ft_cut) = (tmp("ft"), tmp("ft-cut"));
+    let ck = whole.join("checkpoint.safetensors");
+    let o = ok(&["eval", "--task", "5", "--checkpoint", s(&ck), "--out", s(&ft)]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("for 4 iterations (1600 env steps") && out.contains("start "), "{out}");
+    let curve = std::fs::read_to_string(ft.join("eval-task5.csv")).unwrap();
+    assert_eq!(curve.lines().count(), 6, "rows at 0..=4: {curve}");
+    assert!(curve.starts_with("iteration,env_steps"), "{curve}");
+    let o = chrono(&["eval", "--task", "5", "--checkpoint", s(&ck), "--out", s(&ft_cut), "--stop-after", "1"]);
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    ok(&["eval", "--resume", s(&ft_cut)]);
+    assert_same_run(&ft, &ft_cut, "eval-task5.csv");
+
+    // --init random with a MAPPO config fine-tunes fresh weights.
+    let rnd = tmp("random");
+    ok(&["eval", "--task", "5", "--init", "random", "--config", s(&cfg), "--out", s(&rnd)]);
+    assert!(rnd.join("checkpoint.safetensors").is_file());
+
+    // The MAPPO checkpoint handed to a MADDPG fine-tuning is refused, naming both.
+    let maddpg_cfg = tmp("cfg-maddpg").join("tiny.toml");
+    write(&maddpg_cfg, TINY_MADDPG);
+    let never = tmp("never-1");
+    refused(
+        &["eval", "--task", "5", "--checkpoint", s(&ck), "--config", s(&maddpg_cfg), "--out", s(&never)],
+        &never,
+        &["--checkpoint", "a MAPPO checkpoint", "this run's learner is MADDPG"],
+    );
+
+    // And a MADDPG checkpoint handed to a MAPPO fine-tuning.
+    let m = tmp("maddpg");
+    ok(&["train", "--config", s(&maddpg_cfg), "--out", s(&m)]);
+    refused(
+        &[
+            "eval",
+            "--task",
+            "5",
+            "--checkpoint",
+            s(&m.join("checkpoint.safetensors")),
+            "--config",
+            s(&cfg),
+            "--out",
+            s(&never),
+        ],
+        &never,
+        &["a MADDPG checkpoint", "this run's learner is MAPPO"],
+    );
+    for d in [whole, cut, ft, ft_cut, rnd, m, cfg.parent().unwrap().into(), maddpg_cfg.parent().unwrap().into()] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn input_that_mixes_the_learners_is_refused_naming_the_key() {
+    let dir = tmp("bad");
+    let never = dir.join("never");
+    let cfg = |name: &str, text: &str| {
+        let p = dir.join(name);
+        write(&p, text);
+        p
+    };
+    let train = |p: &Path, extra: &[&str]| -> Vec<String> {
+        let mut a: Vec<String> = ["train", "--config", s(p), "--out", s(&never)].map(String::from).to_vec();
+        a.extend(extra.iter().map(|x| x.to_string()));
+        a
+    };
+    let run = |v: Vec<String>, needles: &[&str]| {
+        let a: Vec<&str> = v.iter().map(String::as_str).collect();
+        refused(&a, &never, needles);
+    };
+    let typo = cfg("typo.toml", &TINY.replace("learner = \"mappo\"", "learner = \"mapo\""));
+    run(train(&typo, &[]), &["typo.toml:3", "unknown variant `mapo`", "(did you mean `mappo`?)"]);
+    let mixed = cfg("mixed.toml", &format!("{TINY}[maddpg]\nhidden = 8\n"));
+    run(
+        train(&mixed, &[]),
+        &["mixed.toml:20", "[maddpg] is a section of the maddpg learner", "run.learner is \"mappo\""],
+    );
+    let tiny = cfg("tiny.toml", TINY);
+    run(
+        train(&tiny, &["--set", "schedule.warmup=5"]),
+        &["--set schedule.warmup=5", "[schedule] is a section of the maddpg"],
+    );
+    let maddpg = cfg("maddpg.toml", TINY_MADDPG);
+    run(
+        train(&maddpg, &["--set", "mappo.envs=8"]),
+        &["--set mappo.envs=8", "[mappo] is a section of the mappo learner"],
+    );
+    run(
+        train(&maddpg, &["--set", "run.learner=mappo"]),
+        &["maddpg.toml:", "[train] is a section of the maddpg learner"],
+    );
+    run(train(&tiny, &["--episodes", "3"]), &["--episodes 3: sets train.episodes, a key of the maddpg learner"]);
+    run(
+        train(&tiny, &["--set", "mappo.rollout-steps=30"]),
+        &["--set mappo.rollout-steps=30", "must be a multiple of env.episode-len (25)"],
+    );
+    run(train(&tiny, &["--set", "mappo.clip=0"]), &["--set mappo.clip=0", "must be in (0, 1)"]);
+    run(train(&tiny, &["--set", "run.kind=meta"]), &["--set run.kind=meta", "trains single-task runs only"]);
+    run(train(&tiny, &["--set", "env.context=oracle"]), &["--set env.context=oracle", "batched world"]);
+    let ev = |extra: &[&str]| -> Vec<String> {
+        let mut a: Vec<String> = ["eval", "--task", "5", "--init", "random", "--config", s(&tiny), "--out", s(&never)]
+            .map(String::from)
+            .to_vec();
+        a.extend(extra.iter().map(|x| x.to_string()));
+        a
+    };
+    run(ev(&["--episodes", "3"]), &["--episodes 3: sets finetune.episodes", "[mappo-finetune]"]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
