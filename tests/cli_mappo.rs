@@ -5,17 +5,10 @@ use std::path::{Path, PathBuf};
 
 #[path = "common/runs.rs"]
 mod runs;
-use runs::{assert_same_run, chrono, ok, s};
+use runs::{assert_same_run, chrono, ok, s, write};
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("chrono-mappo-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn write(path: &Path, text: &str) {
-    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
-    std::fs::write(path, text).unwrap();
+    runs::tmp("mappo", name)
 }
 
 /// Six iterations of 16 worlds with 16-unit networks: a fraction of a second.

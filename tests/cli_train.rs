@@ -2,6 +2,10 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+#[path = "common/runs.rs"]
+mod runs;
+use runs::write;
+
 fn chrono(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_chrono"))
         .args(args)
@@ -12,14 +16,7 @@ fn chrono(args: &[&str]) -> Output {
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("chrono-train-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn write(path: &Path, text: &str) {
-    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
-    std::fs::write(path, text).unwrap();
+    runs::tmp("train", name)
 }
 
 const TINY: &str = r#"

@@ -2,8 +2,21 @@
 //! run directories the way the determinism contract reads (every CSV field but wall-clock, and
 //! the checkpoint's bytes). Included with `#[path = "common/runs.rs"] mod runs;`.
 #![allow(dead_code)]
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
+
+/// A fresh (removed if there) folder `chrono-<prefix>-<pid>-<name>` under the temp dir.
+pub fn tmp(prefix: &str, name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("chrono-{prefix}-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// Write `text` to `path`, creating its folder.
+pub fn write(path: &Path, text: &str) {
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    std::fs::write(path, text).unwrap();
+}
 
 /// `chrono ARGS`, one thread per process (as `chrono experiment` runs them), no stdin.
 pub fn cmd(args: &[&str]) -> Command {
