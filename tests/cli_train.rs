@@ -162,18 +162,13 @@ fn shipped_configs_parse() {
         // Experiment files (`[experiment]`) are parsed by tests/cli_experiment.rs.
         let is_experiment = std::fs::read_to_string(&p).is_ok_and(|t| t.contains("[experiment]"));
         if p.extension().is_some_and(|x| x == "toml") && !is_experiment {
-            // --episodes 0 is rejected after parsing: a cheap way to parse without training.
-            let o = chrono(&[
-                "train",
-                "--config",
-                p.to_str().unwrap(),
-                "--set",
-                "train.episodes=0",
-                "--out",
-                "/nonexistent/x",
-            ]);
+            // A budget of 0 is rejected after parsing: a cheap way to parse without training
+            // (MAPPO's budget is [mappo-train]'s iterations).
+            let mappo = std::fs::read_to_string(&p).is_ok_and(|t| t.contains("learner = \"mappo\""));
+            let zero = if mappo { "mappo-train.iterations=0" } else { "train.episodes=0" };
+            let o = chrono(&["train", "--config", p.to_str().unwrap(), "--set", zero, "--out", "/nonexistent/x"]);
             let err = String::from_utf8_lossy(&o.stderr);
-            assert!(err.contains("--set train.episodes=0: must be at least 1"), "{}: {err}", p.display());
+            assert!(err.contains(&format!("--set {zero}: must be at least 1")), "{}: {err}", p.display());
             n += 1;
         }
     }

@@ -215,7 +215,7 @@ pub fn start(r: &Resolved, from: &Start, out: Option<&Path>, stop_after: Option<
         }
         (None, None) => return Err(crate::fault!("no learner to fine-tune")),
     };
-    Ok(Outcome { dir: dir.to_path_buf(), curve, task, source, unit: unit(&r), ending: Some(ending) })
+    Ok(Outcome { dir: dir.to_path_buf(), curve, task, source, unit: unit(r), ending: Some(ending) })
 }
 
 /// Continue the fine-tuning run in `dir` from its newest saved state; `every` overrides its

@@ -14,53 +14,11 @@ use std::time::Instant;
 
 use chrono_env::{EnvConfig, Flow, Task};
 use chrono_meta::{EvalConfig, EvalRow};
-use serde::{Deserialize, Serialize};
 
+use crate::config::MappoBudget;
 use crate::driver::Units;
 use crate::error::Result;
 use crate::mappo_state::MappoState;
-
-/// The budget of a MAPPO run, in PPO iterations: `[mappo-train]` (`chrono train`) and
-/// `[mappo-finetune]` (`chrono eval`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
-pub struct MappoBudget {
-    /// PPO iterations of the run; the learning rate anneals to 0 over them. Default 1,400 for
-    /// training (about 300 CPU s at 256 worlds, docs/experiments/how-fast-does-mappo-train.md),
-    /// 20 for fine-tuning.
-    pub iterations: u64,
-    /// Iterations between evaluation rows (a row is also written before the first). Default
-    /// 20 for training, 1 for fine-tuning.
-    pub eval_every: u64,
-    /// Iterations between saved states (`--resume`); 0 = none but the first and the one
-    /// written when stopped. Default 100 for training, 5 for fine-tuning.
-    pub checkpoint_every: u64,
-}
-
-impl Default for MappoBudget {
-    fn default() -> Self {
-        MappoBudget { iterations: 1400, eval_every: 20, checkpoint_every: 100 }
-    }
-}
-
-impl MappoBudget {
-    /// `[mappo-finetune]`'s defaults: 20 iterations (128,000 env steps at 256 worlds), an
-    /// evaluation after each.
-    pub fn finetune() -> Self {
-        MappoBudget { iterations: 20, eval_every: 1, checkpoint_every: 5 }
-    }
-
-    /// Check the values; an error is `(dotted key, value, what is allowed)` under `section`.
-    pub fn validate(&self, section: &str) -> std::result::Result<(), (String, String, String)> {
-        if self.iterations < 1 {
-            return Err((format!("{section}.iterations"), self.iterations.to_string(), "must be at least 1".into()));
-        }
-        if self.eval_every < 1 {
-            return Err((format!("{section}.eval-every"), self.eval_every.to_string(), "must be at least 1".into()));
-        }
-        Ok(())
-    }
-}
 
 /// Continue `st` (fresh from [`MappoState::new`], or loaded) until `budget.iterations` are done
 /// or the reporter says stop, evaluating on `task`'s episodes of `eval`. A fresh state reports
