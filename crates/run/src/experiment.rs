@@ -52,7 +52,7 @@ pub fn snapshot_configs(cfg: &mut ExperimentConfig, out: &Path, create: bool) ->
 /// experiment's overrides as they are now, as a run already started keeps its own config.toml.
 pub fn write_configs(configs: &[plan::RunConfig], out: &Path) -> Result<()> {
     for rc in configs {
-        let text = toml::to_string(&rc.config).map_err(|e| crate::fault!("serialize {}: {e}", rc.file))?;
+        let text = rc.config.to_run_toml().map_err(|e| crate::fault!("serialize {}: {e}", rc.file))?;
         let head = format!("# resolved by chrono experiment: every key of the runs that read this file\n{text}");
         write_output(&plan::config_path(out, &rc.file), head.as_bytes(), "experiment directory")?;
     }

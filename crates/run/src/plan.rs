@@ -132,7 +132,7 @@ pub fn resolve(c: &ExperimentConfig, name: &str, pretrained: Option<&Path>) -> R
         }
         let ft = match pretrained {
             None => {
-                let text = toml::to_string(&pre.cfg).map_err(|e| crate::fault!("serialize {m}'s config: {e}"))?;
+                let text = pre.cfg.to_run_toml().map_err(|e| crate::fault!("serialize {m}'s config: {e}"))?;
                 config::parse(&pretrain_file(m), &text, &c.finetune_set, &[]).map_err(what)?
             }
             Some(dir) => pretrained_config(c, dir, m, &finetune, name)?,
@@ -600,7 +600,7 @@ mod shipped_configs {
         let mut run = pre.clone();
         run.run.seed = Some(7);
         let both: Vec<String> = c.set.iter().chain(&c.finetune_set).cloned().collect();
-        let ft = config::parse("run", &toml::to_string(&run).unwrap(), &both, &[]).unwrap().cfg;
+        let ft = config::parse("run", &run.to_run_toml().unwrap(), &both, &[]).unwrap().cfg;
         let mut mine = file("dr-finetune.toml");
         mine.run.seed = Some(7);
         assert_eq!(mine, ft);
@@ -613,7 +613,7 @@ mod shipped_configs {
                 cfg.run.seed = Some(seed);
                 let p = dir.join("pretrain").join(m).join(format!("s{seed}"));
                 std::fs::create_dir_all(&p).unwrap();
-                std::fs::write(p.join(CONFIG), toml::to_string(&cfg).unwrap()).unwrap();
+                std::fs::write(p.join(CONFIG), cfg.to_run_toml().unwrap()).unwrap();
             }
         }
         let borrowed = resolve(&c, "plus", Some(&dir)).unwrap();
@@ -628,7 +628,7 @@ mod shipped_configs {
         let odd = dir.join("pretrain/meta/s2").join(CONFIG);
         let mut other = config::load(&odd, &[], &[]).unwrap().cfg;
         other.maddpg.hidden = 32;
-        std::fs::write(&odd, toml::to_string(&other).unwrap()).unwrap();
+        std::fs::write(&odd, other.to_run_toml().unwrap()).unwrap();
         let e = resolve(&c, "plus", Some(&dir)).unwrap_err().to_string();
         assert!(e.contains("differ in more than run.seed"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
