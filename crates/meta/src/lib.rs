@@ -25,7 +25,9 @@ pub use train::{train, train_from, TrainConfig};
 pub mod pretrain;
 pub mod reptile;
 
-pub use pretrain::{pretrain, pretrain_from, Method, OptimizerMode, PretrainConfig, Pretrained, TargetMode};
+pub use pretrain::{
+    pretrain, pretrain_from, sample_tasks, Method, OptimizerMode, PretrainConfig, Pretrained, TargetMode,
+};
 pub use reptile::{meta_step, EpsSchedule, Form};
 pub mod finetune;
 pub use finetune::{finetune, finetune_from, finetune_learner, finetune_train_config, FinetuneConfig};

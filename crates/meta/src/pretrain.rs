@@ -127,8 +127,9 @@ impl PretrainConfig {
 /// What errors call this protocol.
 const PROTOCOL: &str = "pre-training";
 
-/// `k` distinct indices of `0..n` (partial Fisher-Yates, from the task stream).
-fn sample_tasks(n: usize, k: usize, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<usize> {
+/// `k` distinct indices of `0..n` (partial Fisher-Yates, from the task stream): the tasks of
+/// one pre-training epoch, for every learner's pre-training.
+pub fn sample_tasks(n: usize, k: usize, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<usize> {
     let mut idx: Vec<usize> = (0..n).collect();
     for i in 0..k {
         let j = rng.random_range(i..n);
