@@ -40,8 +40,8 @@ pub enum LearnerKind {
     /// MADDPG, with `[maddpg]`, `[schedule]`, `[train]`, `[pretrain]` and `[finetune]`.
     #[default]
     Maddpg,
-    /// MAPPO on the batched world, with `[mappo]`, `[mappo-train]` and `[mappo-finetune]`;
-    /// single-task runs (`run.kind = "maddpg"`, the single-task kind) and fine-tuning only.
+    /// MAPPO on the batched world, with `[mappo]`, `[mappo-train]`, `[mappo-finetune]` and,
+    /// for META / DR pre-training, `[mappo-pretrain]` beside the shared `[pretrain]`.
     Mappo,
 }
 
@@ -54,11 +54,12 @@ impl LearnerKind {
         }
     }
 
-    /// The top-level sections that only this learner reads.
+    /// The top-level sections that only this learner reads (`[pretrain]` is both learners':
+    /// epochs, tasks per epoch, the meta step).
     pub fn sections(&self) -> &'static [&'static str] {
         match self {
-            LearnerKind::Maddpg => &["maddpg", "schedule", "train", "pretrain", "finetune"],
-            LearnerKind::Mappo => &["mappo", "mappo-train", "mappo-finetune"],
+            LearnerKind::Maddpg => &["maddpg", "schedule", "train", "finetune"],
+            LearnerKind::Mappo => &["mappo", "mappo-train", "mappo-finetune", "mappo-pretrain"],
         }
     }
 
@@ -231,6 +232,40 @@ impl MappoBudget {
     }
 }
 
+/// `[mappo-pretrain]`: what is MAPPO's own in a META / DR pre-training run (`run.kind = "meta"`
+/// or `"dr"` with `run.learner = "mappo"`); the epochs, tasks per epoch, evaluation, meta step
+/// and Adam moments between inner loops are `[pretrain]`'s, as for MADDPG.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
+pub struct MappoPretrain {
+    /// PPO iterations on each chosen task per epoch: META's inner loop (K), and DR's
+    /// iterations per chosen task, so both see the same env steps. 1..=10,000. Default 5.
+    pub iterations: u64,
+}
+
+impl Default for MappoPretrain {
+    fn default() -> Self {
+        MappoPretrain { iterations: 5 }
+    }
+}
+
+impl MappoPretrain {
+    /// Largest inner loop accepted (an epoch of 10,000 iterations is hours, not a typo's fix).
+    const MAX_ITERATIONS: u64 = 10_000;
+
+    /// Check the values; an error is `(dotted key, value, what is allowed)`.
+    pub fn validate(&self) -> std::result::Result<(), (String, String, String)> {
+        if !(1..=Self::MAX_ITERATIONS).contains(&self.iterations) {
+            return Err((
+                "mappo-pretrain.iterations".into(),
+                self.iterations.to_string(),
+                format!("must be between 1 and {}", Self::MAX_ITERATIONS),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// A whole config file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
@@ -247,7 +282,7 @@ pub struct Config {
     pub schedule: Schedule,
     /// `[eval]`
     pub eval: EvalConfig,
-    /// `[pretrain]` (kinds dr and meta)
+    /// `[pretrain]` (kinds dr and meta, both learners)
     pub pretrain: PretrainConfig,
     /// `[finetune]` (chrono eval)
     pub finetune: FinetuneConfig,
@@ -260,6 +295,8 @@ pub struct Config {
     /// `[mappo-finetune]`: the budget of a MAPPO `chrono eval` run, in PPO iterations.
     #[serde(default = "MappoBudget::finetune")]
     pub mappo_finetune: MappoBudget,
+    /// `[mappo-pretrain]`: MAPPO's inner loop of a META / DR pre-training run.
+    pub mappo_pretrain: MappoPretrain,
     /// `[planner]`
     pub planner: PlannerSection,
 }
@@ -290,14 +327,18 @@ struct RunView<'a> {
     mappo_train: Option<&'a MappoBudget>,
     #[serde(skip_serializing_if = "Option::is_none")]
     mappo_finetune: Option<&'a MappoBudget>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mappo_pretrain: Option<&'a MappoPretrain>,
     planner: &'a PlannerSection,
 }
 
 impl Config {
     /// The TOML of a run directory's config.toml: the resolved config with the sections of the
-    /// run's learner only ([`LearnerKind::sections`]).
+    /// run's learner only ([`LearnerKind::sections`]); a MAPPO run writes `[pretrain]` and
+    /// `[mappo-pretrain]` only when it pre-trains.
     pub fn to_run_toml(&self) -> Result<String, toml::ser::Error> {
         let (d, p) = (self.run.learner == LearnerKind::Maddpg, self.run.learner == LearnerKind::Mappo);
+        let pre = p && self.run.kind != Kind::Maddpg;
         let view = RunView {
             run: &self.run,
             env: &self.env,
@@ -305,12 +346,13 @@ impl Config {
             train: d.then_some(&self.train),
             schedule: d.then_some(&self.schedule),
             eval: &self.eval,
-            pretrain: d.then_some(&self.pretrain),
+            pretrain: (d || pre).then_some(&self.pretrain),
             finetune: d.then_some(&self.finetune),
             maddpg: d.then_some(&self.maddpg),
             mappo: p.then_some(&self.mappo),
             mappo_train: p.then_some(&self.mappo_train),
             mappo_finetune: p.then_some(&self.mappo_finetune),
+            mappo_pretrain: pre.then_some(&self.mappo_pretrain),
             planner: &self.planner,
         };
         toml::to_string(&view)
@@ -627,7 +669,12 @@ pub fn explain(message: &str) -> String {
     let msg = message.trim().replace('\n', " ");
     // serde: "invalid type: integer `3`, expected struct EnvSection"
     if let Some((head, ty)) = msg.split_once(", expected struct ") {
-        if ty.ends_with("Section") || ty.ends_with("Config") || ty == "Schedule" || ty == "MappoBudget" {
+        if ty.ends_with("Section")
+            || ty.ends_with("Config")
+            || ty == "Schedule"
+            || ty == "MappoBudget"
+            || ty == "MappoPretrain"
+        {
             return format!("{head}, expected a table of keys");
         }
     }
@@ -769,19 +816,29 @@ fn resolve(cfg: Config) -> Result<Resolved, Bad> {
     Ok(Resolved { env: EnvConfig { scenario: sp, ..Default::default() }, split, task, planner, cfg })
 }
 
-/// What a MAPPO run needs beyond `[mappo]`'s own ranges: a single-task kind, the batched
-/// world's observation, rollouts of whole episodes (so that every iteration, and so every
-/// saved state, begins at an episode's start), and its budgets.
+/// What a MAPPO run needs beyond `[mappo]`'s own ranges: the batched world's observation,
+/// rollouts of whole episodes (so that every iteration, and so every saved state, begins at an
+/// episode's start), its budgets, and for pre-training no `[pretrain]` key of MADDPG's alone.
 fn validate_mappo(cfg: &Config) -> Result<(), Bad> {
     let conflict = |key: &str, message: String| Bad::Conflict { key: key.into(), message };
     if cfg.run.kind != Kind::Maddpg {
-        return Err(conflict(
-            "run.kind",
-            format!(
-                "run.kind = \"{}\": run.learner = \"mappo\" trains single-task runs only (run.kind = \"maddpg\", the single-task kind)",
-                cfg.run.kind.name()
-            ),
-        ));
+        let (p, d) = (&cfg.pretrain, PretrainConfig::default());
+        if p.inner_episodes != d.inner_episodes {
+            return Err(conflict(
+                "pretrain.inner-episodes",
+                format!(
+                    "pretrain.inner-episodes = {}: MADDPG's inner loop in episodes; run.learner = \"mappo\" counts it in PPO iterations (mappo-pretrain.iterations)",
+                    p.inner_episodes
+                ),
+            ));
+        }
+        if p.targets != d.targets {
+            return Err(conflict(
+                "pretrain.targets",
+                "pretrain.targets = \"per-task\": MAPPO has no target networks (remove the key)".into(),
+            ));
+        }
+        cfg.mappo_pretrain.validate().map_err(|(key, value, why)| Bad::Value { key, value, why })?;
     }
     if cfg.env.context != OrderContext::None {
         return Err(conflict(
@@ -947,6 +1004,44 @@ mod tests {
         let sets = ["run.learner=mappo".to_string(), "mappo-train.iterations=0".into()];
         let e = parse("x.toml", "", &sets).unwrap_err().to_string();
         assert_eq!(e, "--set mappo-train.iterations=0: must be at least 1");
+    }
+
+    #[test]
+    fn a_mappo_pretraining_reads_pretrain_and_mappo_pretrain() {
+        let meta = "[run]\nlearner = \"mappo\"\nkind = \"meta\"\nseed = 2\n[pretrain]\nepochs = 7\n[mappo-pretrain]\niterations = 3\n";
+        let r = parse("x.toml", meta, &[]).unwrap();
+        assert_eq!((r.cfg.pretrain.epochs, r.cfg.mappo_pretrain.iterations), (7, 3));
+        let text = r.cfg.to_run_toml().unwrap();
+        assert!(
+            text.contains("[pretrain]") && text.contains("[mappo-pretrain]") && !text.contains("[maddpg]"),
+            "{text}"
+        );
+        assert_eq!(parse("y.toml", &text, &[]).unwrap().cfg, r.cfg);
+        // A single-task MAPPO run's file has neither.
+        let one = parse("x.toml", "[run]\nlearner = \"mappo\"\n", &[]).unwrap().cfg.to_run_toml().unwrap();
+        assert!(!one.contains("pretrain"), "{one}");
+        let e = parse("x.toml", meta, &["mappo-pretrain.iterations=0".into()]).unwrap_err().to_string();
+        assert_eq!(e, "--set mappo-pretrain.iterations=0: must be between 1 and 10000");
+        let e = err(&meta.replace("iterations = 3", "iterations = 0"));
+        assert_eq!(e, "x.toml: mappo-pretrain.iterations = 0: must be between 1 and 10000");
+        let e = parse("x.toml", meta, &["pretrain.inner-episodes=4".into()]).unwrap_err().to_string();
+        assert!(
+            e.starts_with("--set pretrain.inner-episodes=4: MADDPG's inner loop")
+                && e.contains("mappo-pretrain.iterations"),
+            "{e}"
+        );
+        let e = err(&meta.replace("epochs = 7\n", "epochs = 7\ntargets = \"per-task\"\n"));
+        assert!(e.contains("pretrain.targets = \"per-task\": MAPPO has no target networks"), "{e}");
+        let e = parse("x.toml", meta, &["pretrain.tasks-per-epoch=5".into()]).unwrap_err().to_string();
+        assert!(e.starts_with("--set pretrain.tasks-per-epoch=5: must be between 1 and 4"), "{e}");
+        // MAPPO's inner loop in a MADDPG run is the user's mix-up.
+        let e = err("[run]\nkind = \"meta\"\n\n[mappo-pretrain]\niterations = 3\n");
+        assert!(
+            e.starts_with(
+                "x.toml:4: [mappo-pretrain] is a section of the mappo learner, and run.learner is \"maddpg\""
+            ),
+            "{e}"
+        );
     }
 
     use proptest::prelude::*;

@@ -1,6 +1,7 @@
 //! A `chrono train` run: single-task MADDPG (`run.kind = "maddpg"`), or pre-training on the
 //! training tasks with domain randomization (`"dr"`) or Reptile-MADDPG (`"meta"`), or
-//! single-task MAPPO (`run.learner = "mappo"`, [`crate::mappo_train`]). Started fresh
+//! MAPPO on one task or pre-trained by META / DR (`run.learner = "mappo"`,
+//! [`crate::mappo_train`], [`crate::mappo_pretrain`]). Started fresh
 //! ([`start`]) it claims a run directory, writes the resolved config, the references and a
 //! first state; resumed ([`resume`]) it continues from the newest saved state, exactly.
 //! Status lines go to stderr; the summary line is the caller's.
@@ -14,6 +15,8 @@ use crate::csv_log::CsvLog;
 use crate::dir::{self, RunKind, TRAIN_CSV};
 use crate::driver::{self, Ending, Job, MetaReporter, Protocol, Unit, Units};
 use crate::error::{Context, Error, Result};
+use crate::mappo_pretrain::PretrainSpec;
+use crate::mappo_pretrain_state::{MappoPretrainManifest, MappoPretrainState};
 use crate::mappo_state::MappoState;
 use crate::state::{self, Header, Saved};
 
@@ -44,7 +47,7 @@ impl Parts {
         let env = r.env.init(r.task)?;
         let mappo = &r.cfg.mappo_train;
         let (tasks, unit, total, every) = match r.cfg.run.kind {
-            _ if r.cfg.run.learner == LearnerKind::Mappo => {
+            Kind::Maddpg if r.cfg.run.learner == LearnerKind::Mappo => {
                 (vec![r.task], Unit::Iterations, mappo.iterations, mappo.checkpoint_every)
             }
             Kind::Maddpg => (vec![r.task], Unit::Episodes, r.cfg.train.episodes, r.cfg.train.checkpoint_every),
@@ -55,7 +58,12 @@ impl Parts {
                 r.cfg.pretrain.checkpoint_every,
             ),
         };
-        let kind = if r.cfg.run.learner == LearnerKind::Mappo { MAPPO_KIND } else { r.cfg.run.kind.name() };
+        let kind = match (r.cfg.run.learner, r.cfg.run.kind) {
+            (LearnerKind::Maddpg, k) => k.name(),
+            (LearnerKind::Mappo, Kind::Maddpg) => MAPPO_KIND,
+            (LearnerKind::Mappo, Kind::Meta) => MAPPO_META_KIND,
+            (LearnerKind::Mappo, Kind::Dr) => MAPPO_DR_KIND,
+        };
         Ok(Parts { n, env, tasks, unit, total, every, kind })
     }
 
@@ -169,6 +177,29 @@ impl Parts {
                 let fresh = |seed| self.fresh(r, seed);
                 self.drive(r, dir, || self.spec(r), &*protocol, fresh, resuming, stop_after)
             }
+            LearnerKind::Mappo if r.cfg.run.kind != Kind::Maddpg => {
+                let (method, kind) = (Self::method(r), self.kind);
+                let spec = PretrainSpec {
+                    method,
+                    env: &r.env,
+                    tasks: &self.tasks,
+                    pretrain: &r.cfg.pretrain,
+                    inner: &r.cfg.mappo_pretrain,
+                    eval: &r.cfg.eval,
+                };
+                let protocol = |st: &mut MappoPretrainState, rep: &mut dyn Units<MappoPretrainState>| {
+                    crate::mappo_pretrain::pretrain_from(st, &spec, rep)
+                };
+                let fresh = |seed| {
+                    let theta = r.cfg.mappo.init(self.n, self.env.obs_dim(), &mut stream(seed, Stream::Init, 0))?;
+                    MappoPretrainState::new(method, theta, &r.env, &self.tasks, seed)
+                };
+                let restore = move |m: &MappoPretrainManifest, data: &std::collections::BTreeMap<String, Vec<u8>>| {
+                    MappoPretrainState::restore(m, data, method, &r.cfg.mappo, &r.env, &self.tasks)
+                };
+                let spec = || state::Spec { command: "train", kind, restore: Box::new(restore) };
+                self.drive(r, dir, spec, &protocol, fresh, resuming, stop_after)
+            }
             LearnerKind::Mappo => {
                 let protocol = |st: &mut MappoState, rep: &mut dyn Units<MappoState>| {
                     let budget = &r.cfg.mappo_train;
@@ -187,6 +218,10 @@ impl Parts {
 
 /// The `kind` of a MAPPO training run's states.
 const MAPPO_KIND: &str = "mappo";
+/// The `kind` of a MAPPO META pre-training run's states.
+const MAPPO_META_KIND: &str = "mappo-meta";
+/// The `kind` of a MAPPO DR pre-training run's states.
+const MAPPO_DR_KIND: &str = "mappo-dr";
 
 /// What a MAPPO run's states are loaded with: `MappoState::restore` with the run's `[mappo]`,
 /// world and task.
