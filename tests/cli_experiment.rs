@@ -335,3 +335,59 @@ fn a_closed_stdout_pipe_is_not_a_panic() {
     // Ended by SIGPIPE (the shell reports 128 + 13), as `head`'s writers do.
     assert_eq!(std::fs::read_to_string(&code_file).unwrap().trim(), "141", "stderr: {err}");
 }
+
+/// The paper's protocol with MAPPO pre-training (experiments/mappo-protocol.toml) plans its 40
+/// runs from the MAPPO presets, and a one-seed miniature of it runs end to end to its tables.
+#[test]
+fn the_mappo_protocol_plans_and_runs() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let d = setup("mappo");
+    let out = d.join("plan-only");
+    let o = chrono(&[
+        "experiment",
+        "--config",
+        s(&root.join("experiments/mappo-protocol.toml")),
+        "--plan",
+        "--out",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let plan = String::from_utf8_lossy(&o.stdout).to_string();
+    assert_eq!(plan.lines().count(), 40, "10 pre-trainings + 30 fine-tunings:\n{plan}");
+    assert!(plan.contains("pretrain/meta/s5") && plan.contains("finetune/random/task5/s5"), "{plan}");
+    assert!(!out.exists(), "--plan wrote {}", out.display());
+    for (m, kind) in [("meta", "meta"), ("dr", "dr")] {
+        std::fs::copy(root.join(format!("configs/{m}-mappo.toml")), d.join(format!("{m}-mappo.toml"))).unwrap();
+        let text = std::fs::read_to_string(d.join(format!("{m}-mappo.toml"))).unwrap();
+        assert!(text.contains(&format!("kind = \"{kind}\"")) && text.contains("learner = \"mappo\""));
+    }
+    std::fs::write(
+        d.join("mini.toml"),
+        r#"[experiment]
+name = "mini-mappo"
+seeds = 1
+meta = "meta-mappo.toml"
+dr = "dr-mappo.toml"
+test-tasks = [5]
+set = ["pretrain.epochs=2", "pretrain.eval-every=1", "mappo.envs=8", "mappo.hidden=8", "mappo-pretrain.iterations=1", "eval.episodes=3"]
+finetune-set = ["mappo-finetune.iterations=2"]
+table-steps = [0, 200, 400]
+"#,
+    )
+    .unwrap();
+    let a = d.join("mini");
+    let err = ok(chrono(&["experiment", "--config", s(&d.join("mini.toml")), "--out", s(&a), "--jobs", "1"]));
+    assert!(err.contains("5 runs, 0 already finished, 5 to do"), "{err}");
+    let pre = std::fs::read_to_string(a.join("configs/meta-pretrain.toml")).unwrap();
+    assert!(
+        pre.contains("learner = \"mappo\"") && pre.contains("threads = 1") && pre.contains("[mappo-pretrain]"),
+        "{pre}"
+    );
+    let curve = std::fs::read_to_string(a.join("pretrain/dr/s1/train.csv")).unwrap();
+    assert_eq!(curve.lines().count(), 4, "epochs 0, 1, 2: {curve}");
+    let tables = tables_md(&a);
+    for m in ["| META |", "| DR |", "| RANDOM |", "400 steps"] {
+        assert!(tables.contains(m), "{m} missing:\n{tables}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -1,6 +1,7 @@
 //! The real `chrono train` / `chrono eval` binary with `run.learner = "mappo"` on tiny configs:
-//! the run directory, stopping and resuming bit for bit, fine-tuning, and the bad input that
-//! mixes the two learners (exit 2, the key or file named, nothing written).
+//! the run directory, stopping and resuming bit for bit, fine-tuning, META / DR pre-training
+//! and fine-tuning its checkpoint, and the bad input that mixes the two learners (exit 2, the
+//! key or file named, nothing written).
 use std::path::{Path, PathBuf};
 
 #[path = "common/runs.rs"]
@@ -31,6 +32,29 @@ eval-every = 1
 checkpoint-every = 2
 [eval]
 episodes = 10
+"#;
+
+/// META pre-training: 4 epochs of 3 tasks x 2 iterations of 8 worlds, 16-unit networks.
+const TINY_META: &str = r#"
+[run]
+learner = "mappo"
+kind = "meta"
+seed = 3
+[pretrain]
+epochs = 4
+eval-every = 2
+checkpoint-every = 2
+[mappo]
+envs = 8
+hidden = 16
+[mappo-pretrain]
+iterations = 2
+[mappo-finetune]
+iterations = 2
+eval-every = 1
+checkpoint-every = 1
+[eval]
+episodes = 5
 "#;
 
 const TINY_MADDPG: &str = r#"
@@ -193,7 +217,19 @@ fn input_that_mixes_the_learners_is_refused_naming_the_key() {
         &["--set mappo.rollout-steps=30", "must be a multiple of env.episode-len (25)"],
     );
     run(train(&tiny, &["--set", "mappo.clip=0"]), &["--set mappo.clip=0", "must be in (0, 1)"]);
-    run(train(&tiny, &["--set", "run.kind=meta"]), &["--set run.kind=meta", "trains single-task runs only"]);
+    run(
+        train(&tiny, &["--set", "run.kind=meta", "--set", "mappo-pretrain.iterations=0"]),
+        &["--set mappo-pretrain.iterations=0", "must be between 1 and 10000"],
+    );
+    run(
+        train(&tiny, &["--set", "run.kind=dr", "--set", "pretrain.inner-episodes=2"]),
+        &["--set pretrain.inner-episodes=2", "mappo-pretrain.iterations"],
+    );
+    let meta_in_maddpg = cfg("maddpg-meta.toml", &format!("{TINY_MADDPG}[mappo-pretrain]\niterations = 2\n"));
+    run(
+        train(&meta_in_maddpg, &["--set", "run.kind=meta"]),
+        &["maddpg-meta.toml:16", "[mappo-pretrain] is a section of the mappo learner", "run.learner is \"maddpg\""],
+    );
     run(train(&tiny, &["--set", "env.context=oracle"]), &["--set env.context=oracle", "batched world"]);
     let ev = |extra: &[&str]| -> Vec<String> {
         let mut a: Vec<String> = ["eval", "--task", "5", "--init", "random", "--config", s(&tiny), "--out", s(&never)]
@@ -204,4 +240,52 @@ fn input_that_mixes_the_learners_is_refused_naming_the_key() {
     };
     run(ev(&["--episodes", "3"]), &["--episodes 3: sets finetune.episodes", "[mappo-finetune]"]);
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// META and DR pre-training with MAPPO: the run directory (rows every `pretrain.eval-every`
+/// epochs, the training tasks' references), a META run stopped and resumed is the same run bit
+/// for bit, and `chrono eval` fine-tunes its checkpoint with the run's config.
+#[test]
+fn a_mappo_pretraining_resumes_bit_for_bit_and_its_checkpoint_fine_tunes() {
+    let cfg = tmp("pre-cfg").join("meta.toml");
+    write(&cfg, TINY_META);
+    let (whole, cut) = (tmp("pre-whole"), tmp("pre-cut"));
+    let o = ok(&["train", "--config", s(&cfg), "--out", s(&whole)]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    // 4 epochs x 3 tasks x 2 iterations x 8 worlds x 25 steps; 4 x 4 minibatch updates an iteration.
+    assert!(out.starts_with("4 epochs, 4800 env steps, 384 updates"), "{out}");
+    let csv = std::fs::read_to_string(whole.join("train.csv")).unwrap();
+    let firsts: Vec<&str> = csv.lines().map(|l| l.split(',').next().unwrap()).collect();
+    assert_eq!(firsts, ["epoch", "0", "2", "4"], "{csv}");
+    assert!(csv.lines().skip(1).all(|l| l.ends_with(",20")), "5 episodes of each of 4 training tasks: {csv}");
+    let resolved = std::fs::read_to_string(whole.join("config.toml")).unwrap();
+    assert!(resolved.contains("[pretrain]") && resolved.contains("[mappo-pretrain]"), "{resolved}");
+
+    let o = chrono(&["train", "--config", s(&cfg), "--out", s(&cut), "--stop-after", "3"]);
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    let state = cut.join("state/state-0000000003");
+    for f in ["theta.safetensors", "learner-3.safetensors", "worlds-3.bin"] {
+        assert!(state.join(f).is_file(), "{f}: {}", stderr(&o));
+    }
+    ok(&["train", "--resume", s(&cut)]);
+    assert_same_run(&whole, &cut, "train.csv");
+
+    // DR: one learner, the same budget.
+    let dr = tmp("pre-dr");
+    let o = ok(&["train", "--config", s(&cfg), "--set", "run.kind=dr", "--out", s(&dr)]);
+    assert!(String::from_utf8_lossy(&o.stdout).starts_with("4 epochs, 4800 env steps, 384 updates"));
+    assert!(!dr.join("state").exists(), "a finished run keeps no states");
+
+    // Fine-tuning the META checkpoint on a held-out task, with the pre-training's config.
+    let ft = tmp("pre-ft");
+    let ck = whole.join("checkpoint.safetensors");
+    let o = ok(&["eval", "--task", "5", "--checkpoint", s(&ck), "--config", s(&cfg), "--out", s(&ft)]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("for 2 iterations (400 env steps") && out.contains("start "), "{out}");
+    let curve = std::fs::read_to_string(ft.join("eval-task5.csv")).unwrap();
+    assert_eq!(curve.lines().count(), 4, "rows at 0..=2: {curve}");
+    assert!(ft.join("checkpoint.safetensors").is_file());
+    for d in [whole, cut, dr, ft, cfg.parent().unwrap().into()] {
+        let _ = std::fs::remove_dir_all(d);
+    }
 }
