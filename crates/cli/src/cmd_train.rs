@@ -1,6 +1,7 @@
 //! `chrono train --config FILE`: train MADDPG on one task (`run.kind = "maddpg"`), or pre-train
 //! on the training tasks with domain randomization (`"dr"`) or Reptile-MADDPG (`"meta"`), or
-//! train MAPPO on one task (`run.learner = "mappo"`, counted in PPO iterations), writing
+//! train MAPPO (`run.learner = "mappo"`) on one task (counted in PPO iterations) or pre-train it
+//! by META / DR (counted in epochs), writing
 //! a run directory with the resolved config, `train.csv`, `references.csv`, saved training
 //! states (`state/`, every `--checkpoint-every` units) and a checkpoint.
 //! `chrono train --resume RUN_DIR` continues a run from its newest saved state, exactly.
