@@ -285,7 +285,11 @@ fn a_mappo_pretraining_resumes_bit_for_bit_and_its_checkpoint_fine_tunes() {
     let curve = std::fs::read_to_string(ft.join("eval-task5.csv")).unwrap();
     assert_eq!(curve.lines().count(), 4, "rows at 0..=2: {curve}");
     assert!(ft.join("checkpoint.safetensors").is_file());
-    for d in [whole, cut, dr, ft, cfg.parent().unwrap().into()] {
+    // Without --config, the checkpoint's own run config.toml.
+    let own = tmp("pre-ft-own");
+    let o = ok(&["eval", "--task", "4", "--checkpoint", s(&dr.join("checkpoint.safetensors")), "--out", s(&own)]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("for 2 iterations (400 env steps"));
+    for d in [whole, cut, dr, ft, own, cfg.parent().unwrap().into()] {
         let _ = std::fs::remove_dir_all(d);
     }
 }

@@ -56,6 +56,18 @@ pub fn pretrain_from(
     rep: &mut dyn Units<MappoPretrainState>,
 ) -> Result<EvalRow> {
     let cfg = spec.pretrain;
+    cfg.validate(spec.tasks.len())?;
+    spec.eval.validate()?;
+    let learners = crate::mappo_pretrain_state::inner_learners(spec.method, spec.tasks.len());
+    if st.inner.len() != learners || st.worlds.len() != spec.tasks.len() {
+        return Err(fault!(
+            "a {:?} pre-training on {} tasks has {learners} learners and as many sets of worlds as tasks; this state has {} and {}",
+            spec.method,
+            spec.tasks.len(),
+            st.inner.len(),
+            st.worlds.len()
+        ));
+    }
     let start = Instant::now();
     let wall0 = st.wall_s;
     let row = |st: &MappoPretrainState| -> Result<EvalRow> {

@@ -239,3 +239,44 @@ impl Saved for MappoPretrainState {
         crate::error::write_output(path, &self.theta.to_bytes()?, "run directory")
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state(method: Method) -> (MappoPretrainState, MappoConfig, EnvConfig, Vec<Task>) {
+        let cfg = MappoConfig { envs: 3, hidden: 8, ..Default::default() };
+        let env = EnvConfig::default();
+        let tasks: Vec<Task> = (0..4).map(|t| Task::from_index(3, t).unwrap()).collect();
+        let theta = cfg.init(3, chrono_env::obs_dim(3), &mut stream(5, Stream::Init, 0)).unwrap();
+        let st = MappoPretrainState::new(method, theta, &env, &tasks, 5).unwrap();
+        (st, cfg, env, tasks)
+    }
+
+    fn blobs(st: &MappoPretrainState) -> BTreeMap<String, Vec<u8>> {
+        st.blobs().map(|b| b.unwrap()).collect()
+    }
+
+    /// Every world of every task has its own reset stream, and a state's blobs and manifest
+    /// rebuild it exactly; a state of the other method is refused, naming the counts.
+    #[test]
+    fn a_state_round_trips_and_every_world_resets_from_its_own_stream() {
+        let (mut st, cfg, env, tasks) = state(Method::Meta);
+        let ids: Vec<u64> = st.worlds.iter().flat_map(|w| w.env.env_rngs().iter().map(|r| r.get_stream())).collect();
+        let mut distinct = ids.clone();
+        distinct.sort_unstable();
+        distinct.dedup();
+        assert_eq!(distinct.len(), 4 * 3, "{ids:?}");
+        assert_eq!(st.inner.len(), 4);
+        st.done = 2;
+        let (m, data) = (st.manifest(), blobs(&st));
+        assert_eq!(data.len(), 1 + 4 + 4, "{:?}", data.keys().collect::<Vec<_>>());
+        let back = MappoPretrainState::restore(&m, &data, Method::Meta, &cfg, &env, &tasks).unwrap();
+        assert_eq!(back.manifest(), m);
+        assert_eq!(blobs(&back), data);
+        let e = MappoPretrainState::restore(&m, &data, Method::Dr, &cfg, &env, &tasks).unwrap_err().to_string();
+        assert!(e.contains("4 and 4 learner streams, a Dr pre-training on 4 tasks has 1 learners"), "{e}");
+        let (dr, ..) = state(Method::Dr);
+        assert_eq!(dr.inner.len(), 1);
+    }
+}
