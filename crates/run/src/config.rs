@@ -250,7 +250,8 @@ impl Default for MappoPretrain {
 }
 
 impl MappoPretrain {
-    /// Largest inner loop accepted (an epoch of 10,000 iterations is hours, not a typo's fix).
+    /// Largest inner loop accepted: at configs/meta-mappo.toml's 128 worlds, 32 M env steps per
+    /// task per epoch, far past any inner loop a Reptile step needs.
     const MAX_ITERATIONS: u64 = 10_000;
 
     /// Check the values; an error is `(dotted key, value, what is allowed)`.
