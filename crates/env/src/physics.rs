@@ -125,7 +125,7 @@ mod tests {
     #[test]
     fn softplus_matches_logaddexp() {
         // numpy: np.logaddexp(0, z) for these z (numpy 1.26, float64), printed with repr.
-        assert_eq!(softplus(0.0), 0.6931471805599453);
+        assert_eq!(softplus(0.0), std::f64::consts::LN_2); // 0.6931471805599453
         assert_eq!(softplus(-1.0), 0.31326168751822286);
         assert_eq!(softplus(2.0), 2.1269280110429727);
         assert_eq!(softplus(-800.0), 0.0);
