@@ -86,6 +86,28 @@ pub trait Units<S> {
     fn checkpoint(&mut self, state: &S) -> chrono_meta::Result<()>;
 }
 
+/// What a protocol reports after each unit: its progress, then the row every `eval_every` units
+/// and at the last of `units` (`row` evaluates it; `last` keeps the newest). A stop adds no row
+/// of its own, so a resumed run reports exactly the rows of an uninterrupted one. The flow to go
+/// on with: a stop from the progress or from writing the row.
+pub fn report_unit<S>(
+    rep: &mut dyn Units<S>,
+    (done, env_steps): (u64, u64),
+    (eval_every, units): (u64, u64),
+    last: &mut EvalRow,
+    row: impl FnOnce() -> Result<EvalRow>,
+) -> Result<Flow> {
+    let mut flow = rep.progress(done, env_steps);
+    if done % eval_every == 0 || done == units {
+        *last = row()?;
+        let f = rep.row(last)?;
+        if flow == Flow::Continue {
+            flow = f;
+        }
+    }
+    Ok(flow)
+}
+
 /// chrono-meta's [`Reporter`] (MADDPG's protocols) over the driver's [`Units`].
 pub struct MetaReporter<'r>(pub &'r mut dyn Units<TrainState>);
 

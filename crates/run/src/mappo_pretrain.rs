@@ -23,7 +23,7 @@ use chrono_env::{EnvConfig, Flow, Task};
 use chrono_meta::{meta_step, sample_tasks, EvalConfig, EvalRow, Method, OptimizerMode, PretrainConfig};
 
 use crate::config::MappoPretrain;
-use crate::driver::Units;
+use crate::driver::{report_unit, Units};
 use crate::error::Result;
 use crate::fault;
 use crate::mappo_pretrain_state::{InnerLearner, MappoPretrainState, TaskWorlds};
@@ -134,16 +134,8 @@ pub fn pretrain_from(
         };
         st.env_steps += steps;
         st.done = epoch + 1;
-        flow = rep.progress(st.done, st.env_steps);
-        // A stop adds no row of its own: a resumed run then reports exactly the rows of an
-        // uninterrupted one.
-        if st.done % cfg.eval_every == 0 || st.done == cfg.epochs {
-            last = row(st)?;
-            let f = rep.row(&last)?;
-            if flow == Flow::Continue {
-                flow = f;
-            }
-        }
+        let every = (cfg.eval_every, cfg.epochs);
+        flow = report_unit(rep, (st.done, st.env_steps), every, &mut last, || row(st))?;
         st.wall_s = wall0 + start.elapsed().as_secs_f64();
         rep.checkpoint(st)?;
     }

@@ -16,7 +16,7 @@ use chrono_env::{EnvConfig, Flow, Task};
 use chrono_meta::{EvalConfig, EvalRow};
 
 use crate::config::MappoBudget;
-use crate::driver::Units;
+use crate::driver::{report_unit, Units};
 use crate::error::Result;
 use crate::mappo_state::MappoState;
 
@@ -57,16 +57,8 @@ pub fn train_from(
         let s = learner.iterate(worlds, rollout, policy, minibatch)?;
         st.env_steps += s.env_steps;
         st.done += 1;
-        flow = rep.progress(st.done, st.env_steps);
-        // A stop adds no row of its own: a resumed run then reports exactly the rows of an
-        // uninterrupted one.
-        if st.done % budget.eval_every == 0 || st.done == budget.iterations {
-            last = row(st)?;
-            let f = rep.row(&last)?;
-            if flow == Flow::Continue {
-                flow = f;
-            }
-        }
+        let every = (budget.eval_every, budget.iterations);
+        flow = report_unit(rep, (st.done, st.env_steps), every, &mut last, || row(st))?;
         st.wall_s = wall0 + start.elapsed().as_secs_f64();
         rep.checkpoint(st)?;
     }
