@@ -134,6 +134,44 @@ fn a_mappo_run_writes_its_outputs_and_resumes_bit_for_bit() {
     ok(&["eval", "--resume", s(&ft_cut)]);
     assert_same_run(&ft, &ft_cut, "eval-task5.csv");
 
+    // The checkpoint plays in `chrono rollout` (the shared actor at its mean): the same trace
+    // twice, actions in the unit box and not all zero; another number of agents is refused.
+    let trace = |name: &str| {
+        let path = whole.join(name);
+        let o =
+            ok(&["rollout", "--task", "4", "--seed", "3", "--episodes", "2", "--policy", s(&ck), "--out", s(&path)]);
+        assert!(String::from_utf8_lossy(&o.stdout).contains("mean team return"), "{}", stderr(&o));
+        std::fs::read_to_string(path).unwrap()
+    };
+    let (t1, t2) = (trace("t1.csv"), trace("t2.csv"));
+    assert_eq!(t1, t2, "a MAPPO rollout is deterministic");
+    let actions: Vec<f64> = t1
+        .lines()
+        .skip(1)
+        .filter(|l| l.contains(",agent"))
+        .flat_map(|l| l.split(',').skip(7).take(2).filter_map(|v| v.parse().ok()).collect::<Vec<f64>>())
+        .collect();
+    assert!(actions.len() >= 2 * 3 * 25 * 2, "{} actions in\n{t1}", actions.len());
+    assert!(actions.iter().all(|a| a.abs() <= 1.0) && actions.iter().any(|&a| a != 0.0), "{actions:?}");
+    let never = tmp("never-rollout");
+    refused(
+        &[
+            "rollout",
+            "--task",
+            "4",
+            "--seed",
+            "3",
+            "--agents",
+            "4",
+            "--policy",
+            s(&ck),
+            "--out",
+            s(&never.join("t.csv")),
+        ],
+        &never,
+        &["the checkpoint has 3 agents", "--agents 3"],
+    );
+
     // --init random with a MAPPO config fine-tunes fresh weights.
     let rnd = tmp("random");
     ok(&["eval", "--task", "5", "--init", "random", "--config", s(&cfg), "--out", s(&rnd)]);

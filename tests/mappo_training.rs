@@ -74,3 +74,30 @@ fn short_run_on_task_4_improves_clearly() {
     let end = eval(&learner);
     assert!(end > start + 30.0, "evaluation return {start:.2} -> {end:.2}");
 }
+
+/// A held actor (the value warm-up): an iteration leaves the actor's parameters and Adam
+/// moments as they were and moves only the value; released, the actor learns again.
+#[test]
+fn a_held_actor_keeps_its_bits_while_the_value_learns() {
+    one_thread();
+    let cfg = MappoConfig { envs: 32, hidden: 16, epochs: 2, minibatches: 2, ..Default::default() };
+    let (mut learner, _) = train(&cfg, 7, 1);
+    let task = Task::from_index(3, 4).unwrap();
+    let mut env = BatchEnv::new(&EnvConfig::default(), task, cfg.envs, 8).unwrap();
+    env.keep_final_obs(true);
+    let mut ro = BatchRollout::new(&env);
+    ro.reset(&mut env);
+    let (mut prng, mut mrng) = (ChaCha8Rng::seed_from_u64(9), ChaCha8Rng::seed_from_u64(10));
+    let value_at = learner.layout().specs.iter().position(|s| s.name.starts_with("value.")).unwrap();
+    let split = learner.layout().specs[value_at].offset;
+    let before = learner.clone();
+    learner.set_actor_updates(false);
+    let s = learner.iterate(&mut env, &mut ro, &mut prng, &mut mrng).unwrap();
+    assert_eq!(s.updates, 4);
+    assert_eq!(learner.params()[..split], before.params()[..split], "the held actor moved");
+    assert_eq!(learner.adam().m[..split], before.adam().m[..split], "the held actor's moments moved");
+    assert_ne!(learner.params()[split..], before.params()[split..], "the value did not learn");
+    learner.set_actor_updates(true);
+    learner.iterate(&mut env, &mut ro, &mut prng, &mut mrng).unwrap();
+    assert_ne!(learner.params()[..split], before.params()[..split], "the released actor did not learn");
+}

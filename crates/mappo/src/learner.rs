@@ -66,6 +66,7 @@ pub struct Mappo {
     iterations: u64,
     updates: u64,
     lr_scale: f64,
+    actor_updates: bool,
 }
 
 /// Rows of a rollout's advantages, returns and old values, indexed as [`RolloutBuffer`]'s
@@ -133,7 +134,17 @@ impl Mappo {
                 got: adam.m.len().to_string(),
             });
         }
-        Ok(Mappo { cfg, layout, params, adam, grads: vec![0.0; len], iterations, updates, lr_scale: 1.0 })
+        Ok(Mappo {
+            cfg,
+            layout,
+            params,
+            adam,
+            grads: vec![0.0; len],
+            iterations,
+            updates,
+            lr_scale: 1.0,
+            actor_updates: true,
+        })
     }
 
     /// The configuration this learner was built with.
@@ -180,6 +191,13 @@ impl Mappo {
     /// [`MappoConfig::lr_scale`]); the configured rates are unchanged. Not saved.
     pub fn set_lr_scale(&mut self, scale: f64) {
         self.lr_scale = scale;
+    }
+    /// Update the actor (and its log-std) from the next update on, or hold it and update only
+    /// the value (a value warm-up: a pre-trained value fit to other tasks first learns this
+    /// one's returns, so that its advantages do not move a good actor the wrong way). A held
+    /// actor's parameters and Adam moments are untouched. Default on; not saved.
+    pub fn set_actor_updates(&mut self, on: bool) {
+        self.actor_updates = on;
     }
 
     /// The actor, sampling (`deterministic = false`) or acting with its mean.
@@ -333,42 +351,47 @@ impl Mappo {
         let (mut xa, mut xv) = (Vec::new(), Vec::new());
         for part in idx.chunks(CHUNK_ROWS) {
             let m = part.len();
-            // Actor rows of these world-steps: (w, i) for every agent.
-            xa.clear();
             xv.clear();
             for &w in part {
                 let w = w as usize;
-                xa.extend_from_slice(&buf.actor_x[w * n * a_in..(w + 1) * n * a_in]);
                 xv.extend_from_slice(&buf.value_x[w * nd..(w + 1) * nd]);
             }
-            let x = Tensor::from_slice(&xa, (1, m * n, a_in), &dev)?;
-            let f = actor.forward(&x, OutAct::Identity)?;
-            let mu = f.out().flatten_all()?.to_vec1::<f32>()?;
-            let mut dmu = vec![0f32; m * n * ACT_DIM];
-            for (j, &w) in part.iter().enumerate() {
-                for i in 0..n {
-                    let (r, q) = (w as usize * n + i, j * n + i);
-                    let a = &buf.actions[r * ACT_DIM..(r + 1) * ACT_DIM];
-                    let adv = ((tg.adv[r] as f64 - shift) * inv) as f32;
-                    let sur = surrogate(
-                        a,
-                        &mu[q * ACT_DIM..(q + 1) * ACT_DIM],
-                        &log_std,
-                        buf.logp[r],
-                        adv,
-                        self.cfg.clip,
-                        scale,
-                        &mut dmu[q * ACT_DIM..(q + 1) * ACT_DIM],
-                        &mut dls,
-                    );
-                    s.policy += sur.loss * scale;
-                    s.kl += (sur.ratio - 1.0) - sur.ratio.ln();
-                    s.clipped += ((sur.ratio - 1.0).abs() > self.cfg.clip) as u64;
-                    s.rows += 1;
+            if self.actor_updates {
+                // Actor rows of these world-steps: (w, i) for every agent.
+                xa.clear();
+                for &w in part {
+                    let w = w as usize;
+                    xa.extend_from_slice(&buf.actor_x[w * n * a_in..(w + 1) * n * a_in]);
                 }
+                let x = Tensor::from_slice(&xa, (1, m * n, a_in), &dev)?;
+                let f = actor.forward(&x, OutAct::Identity)?;
+                let mu = f.out().flatten_all()?.to_vec1::<f32>()?;
+                let mut dmu = vec![0f32; m * n * ACT_DIM];
+                for (j, &w) in part.iter().enumerate() {
+                    for i in 0..n {
+                        let (r, q) = (w as usize * n + i, j * n + i);
+                        let a = &buf.actions[r * ACT_DIM..(r + 1) * ACT_DIM];
+                        let adv = ((tg.adv[r] as f64 - shift) * inv) as f32;
+                        let sur = surrogate(
+                            a,
+                            &mu[q * ACT_DIM..(q + 1) * ACT_DIM],
+                            &log_std,
+                            buf.logp[r],
+                            adv,
+                            self.cfg.clip,
+                            scale,
+                            &mut dmu[q * ACT_DIM..(q + 1) * ACT_DIM],
+                            &mut dls,
+                        );
+                        s.policy += sur.loss * scale;
+                        s.kl += (sur.ratio - 1.0) - sur.ratio.ln();
+                        s.clipped += ((sur.ratio - 1.0).abs() > self.cfg.clip) as u64;
+                        s.rows += 1;
+                    }
+                }
+                let g = actor.backward_params(&x, &f, &Tensor::from_vec(dmu, (1, m * n, ACT_DIM), &dev)?)?;
+                self.accumulate(ix::ACTOR, &g)?;
             }
-            let g = actor.backward_params(&x, &f, &Tensor::from_vec(dmu, (1, m * n, ACT_DIM), &dev)?)?;
-            self.accumulate(ix::ACTOR, &g)?;
             // The value on the same world-steps: one output per agent.
             let x = Tensor::from_slice(&xv, (1, m, nd), &dev)?;
             let f = value.forward(&x, OutAct::Identity)?;
@@ -397,7 +420,9 @@ impl Mappo {
         }
         let t = self.adam.step + 1;
         let specs = self.layout.specs.len();
-        for (range, lr) in [(ix::ACTOR..ix::VALUE, self.cfg.actor_lr), (ix::VALUE..specs, self.cfg.value_lr)] {
+        let nets = [(ix::ACTOR..ix::VALUE, self.cfg.actor_lr), (ix::VALUE..specs, self.cfg.value_lr)];
+        let held = usize::from(!self.actor_updates);
+        for (range, lr) in nets.into_iter().skip(held) {
             let lo = self.layout.specs[range.start].offset;
             let last = &self.layout.specs[range.end - 1];
             clip_global_norm(&mut self.grads[lo..last.offset + last.len], self.cfg.max_grad_norm);

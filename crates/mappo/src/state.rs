@@ -23,6 +23,29 @@ fn format_line(n: usize, d: usize, h: usize) -> String {
     format!("{FORMAT} n_agents={n} obs_dim={d} hidden={h}")
 }
 
+/// `(n_agents, obs_dim, hidden)` from a learner blob's `format` metadata, read without loading
+/// the tensors, so that a caller can check them against its world before [`Mappo::from_bytes`].
+pub fn read_dims(bytes: &[u8]) -> Result<(usize, usize, usize)> {
+    let (_, meta) =
+        SafeTensors::read_metadata(bytes).map_err(|e| Error::State(format!("not a safetensors blob ({e})")))?;
+    let format = meta.metadata().as_ref().and_then(|m| m.get("format")).cloned().unwrap_or_default();
+    let bad = || {
+        Error::State(format!(
+            "format {format:?}: not a MAPPO learner (expected \"{FORMAT} n_agents=N obs_dim=D hidden=H\")"
+        ))
+    };
+    let mut it = format.split_whitespace();
+    if it.next() != Some(FORMAT) {
+        return Err(bad());
+    }
+    let mut dims = [0usize; 3];
+    for (slot, key) in dims.iter_mut().zip(["n_agents", "obs_dim", "hidden"]) {
+        let v = it.next().and_then(|kv| kv.strip_prefix(key)).and_then(|v| v.strip_prefix('='));
+        *slot = v.and_then(|v| v.parse().ok()).filter(|&v| v > 0).ok_or_else(bad)?;
+    }
+    Ok((dims[0], dims[1], dims[2]))
+}
+
 impl Mappo {
     /// The learner as one safetensors blob (deterministic bytes: tensors in sorted name order,
     /// one metadata key).
@@ -136,6 +159,7 @@ mod tests {
         assert_eq!((b.iterations(), b.updates()), (a.iterations(), a.updates()));
         let e = Mappo::from_bytes(&cfg, &bytes, 4, 22).unwrap_err().to_string();
         assert!(e.contains("not this MAPPO learner"), "{e}");
+        assert_eq!(read_dims(&bytes).unwrap(), (3, 17, 8));
         let e = Mappo::from_bytes(&cfg, &bytes[..bytes.len() / 2], 3, 17).unwrap_err().to_string();
         assert!(e.starts_with("mappo state: not a safetensors blob"), "{e}");
         // A MADDPG checkpoint is named as such.
@@ -146,8 +170,11 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("m.safetensors");
         maddpg.save(&path).unwrap();
-        let e = Mappo::from_bytes(&cfg, &std::fs::read(&path).unwrap(), 3, 17).unwrap_err().to_string();
+        let mbytes = std::fs::read(&path).unwrap();
         std::fs::remove_dir_all(&dir).unwrap();
+        let e = Mappo::from_bytes(&cfg, &mbytes, 3, 17).unwrap_err().to_string();
         assert!(e.contains("a MADDPG checkpoint, not a MAPPO learner"), "{e}");
+        let e = read_dims(&mbytes).unwrap_err().to_string();
+        assert!(e.contains("chrono-maddpg/1") && e.contains("not a MAPPO learner"), "{e}");
     }
 }

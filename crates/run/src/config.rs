@@ -205,11 +205,16 @@ pub struct MappoBudget {
     /// Iterations between saved states (`--resume`); 0 = none but the first and the one
     /// written when stopped. Default 100 for training, 5 for fine-tuning.
     pub checkpoint_every: u64,
+    /// First iterations of the run that update only the value, the actor held
+    /// ([`chrono_mappo::Mappo::set_actor_updates`]): a pre-trained value, fit to other orders,
+    /// first learns this order's returns, so that its advantages do not pull a good start
+    /// down. They count in `iterations` and in the learning-rate anneal. Default 0.
+    pub value_warmup: u64,
 }
 
 impl Default for MappoBudget {
     fn default() -> Self {
-        MappoBudget { iterations: 1400, eval_every: 20, checkpoint_every: 100 }
+        MappoBudget { iterations: 1400, eval_every: 20, checkpoint_every: 100, value_warmup: 0 }
     }
 }
 
@@ -217,7 +222,28 @@ impl MappoBudget {
     /// `[mappo-finetune]`'s defaults: 20 iterations (128,000 env steps at 256 worlds), an
     /// evaluation after each.
     pub fn finetune() -> Self {
-        MappoBudget { iterations: 20, eval_every: 1, checkpoint_every: 5 }
+        MappoBudget { iterations: 20, eval_every: 1, checkpoint_every: 5, value_warmup: 0 }
+    }
+
+    /// `[mappo-finetune]` as read: the keys it sets over [`MappoBudget::finetune`]'s defaults
+    /// (a struct-level serde default would fill the keys it leaves out with training's).
+    fn finetune_keys<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields, rename_all = "kebab-case")]
+        struct Keys {
+            iterations: Option<u64>,
+            eval_every: Option<u64>,
+            checkpoint_every: Option<u64>,
+            value_warmup: Option<u64>,
+        }
+        let k = Keys::deserialize(d)?;
+        let f = MappoBudget::finetune();
+        Ok(MappoBudget {
+            iterations: k.iterations.unwrap_or(f.iterations),
+            eval_every: k.eval_every.unwrap_or(f.eval_every),
+            checkpoint_every: k.checkpoint_every.unwrap_or(f.checkpoint_every),
+            value_warmup: k.value_warmup.unwrap_or(f.value_warmup),
+        })
     }
 
     /// Check the values; an error is `(dotted key, value, what is allowed)` under `section`.
@@ -227,6 +253,13 @@ impl MappoBudget {
         }
         if self.eval_every < 1 {
             return Err((format!("{section}.eval-every"), self.eval_every.to_string(), "must be at least 1".into()));
+        }
+        if self.value_warmup >= self.iterations {
+            return Err((
+                format!("{section}.value-warmup"),
+                self.value_warmup.to_string(),
+                format!("must be less than {section}.iterations = {}", self.iterations),
+            ));
         }
         Ok(())
     }
@@ -294,7 +327,7 @@ pub struct Config {
     /// `[mappo-train]`: the budget of a MAPPO `chrono train` run, in PPO iterations.
     pub mappo_train: MappoBudget,
     /// `[mappo-finetune]`: the budget of a MAPPO `chrono eval` run, in PPO iterations.
-    #[serde(default = "MappoBudget::finetune")]
+    #[serde(default = "MappoBudget::finetune", deserialize_with = "MappoBudget::finetune_keys")]
     pub mappo_finetune: MappoBudget,
     /// `[mappo-pretrain]`: MAPPO's inner loop of a META / DR pre-training run.
     pub mappo_pretrain: MappoPretrain,
@@ -1005,6 +1038,16 @@ mod tests {
         let sets = ["run.learner=mappo".to_string(), "mappo-train.iterations=0".into()];
         let e = parse("x.toml", "", &sets).unwrap_err().to_string();
         assert_eq!(e, "--set mappo-train.iterations=0: must be at least 1");
+        // A [mappo-finetune] that sets one key keeps the fine-tuning defaults of the others.
+        let sets = ["run.learner=mappo".to_string(), "mappo-finetune.eval-every=2".into()];
+        let b = parse("x.toml", "", &sets).unwrap().cfg.mappo_finetune;
+        assert_eq!(b, MappoBudget { eval_every: 2, ..MappoBudget::finetune() });
+        let e =
+            parse("x.toml", "[run]\nlearner = \"mappo\"\n[mappo-finetune]\nevery = 2\n", &[]).unwrap_err().to_string();
+        assert!(e.starts_with("x.toml:4") && e.contains("every"), "{e}");
+        let sets = ["run.learner=mappo".to_string(), "mappo-finetune.value-warmup=20".into()];
+        let e = parse("x.toml", "", &sets).unwrap_err().to_string();
+        assert_eq!(e, "--set mappo-finetune.value-warmup=20: must be less than mappo-finetune.iterations = 20");
     }
 
     #[test]

@@ -2,7 +2,8 @@
 //! (fine-tuning a MAPPO checkpoint, or random weights, on one task): PPO iterations on the
 //! batched world, the deterministic actor (its mean action) evaluated on the run's fixed
 //! evaluation episodes before the first iteration and every `eval-every` iterations, the
-//! learning rate annealed linearly over the run's iterations (`mappo.anneal-lr`).
+//! learning rate annealed linearly over the run's iterations (`mappo.anneal-lr`), the actor held
+//! for the first `value-warmup` of them.
 //!
 //! The unit is one PPO iteration: a rollout of `mappo.envs` worlds for `mappo.rollout-steps`
 //! steps (`envs * rollout-steps` env steps, `envs * rollout-steps / env.episode-len`
@@ -53,6 +54,7 @@ pub fn train_from(
     while flow == Flow::Continue && st.done < budget.iterations {
         let scale = st.learner.config().lr_scale(st.done, budget.iterations);
         st.learner.set_lr_scale(scale);
+        st.learner.set_actor_updates(st.done >= budget.value_warmup);
         let MappoState { learner, env: worlds, rollout, policy, minibatch, .. } = st;
         let s = learner.iterate(worlds, rollout, policy, minibatch)?;
         st.env_steps += s.env_steps;

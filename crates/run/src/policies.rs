@@ -8,6 +8,7 @@ use chrono_env::{
     Env, OrderContext, PlannerConfig, Policy, RandomPolicy, ScenarioParams, ScriptedPolicy, Task, ZeroPolicy,
 };
 
+use crate::config::LearnerKind;
 use crate::error::{checkpoint_error, Error, Result};
 
 /// A policy by name (`--policy`).
@@ -97,23 +98,43 @@ impl PolicyName {
                 }
                 Box::new(ScriptedPolicy::order_free(task, &env.config().scenario)?)
             }
-            PolicyName::Checkpoint(path) => Box::new(checkpoint_actors(path, env)?),
+            PolicyName::Checkpoint(path) => checkpoint_actors(path, env)?,
         })
     }
 }
 
-/// The noiseless actors of the checkpoint at `path`, checked against `env`.
-fn checkpoint_actors(path: &Path, env: &Env) -> Result<chrono_maddpg::ActorSnapshot> {
+/// The noiseless actors of the checkpoint at `path` (MADDPG's actors, or MAPPO's shared
+/// actor acting with its mean), checked against `env`.
+fn checkpoint_actors(path: &Path, env: &Env) -> Result<Box<dyn Policy>> {
     if !path.is_file() {
         return Err(Error::Usage(format!(
             "--policy {}: must be random, zero, scripted, scripted-inferred, planner or a checkpoint file (none found at that path)",
             path.display()
         )));
     }
+    let shown = path.display();
+    if crate::checkpoints::learner_of(path) == Some(LearnerKind::Mappo) {
+        let bytes = std::fs::read(path).map_err(|e| Error::Fault(format!("--policy {shown}: {e}")))?;
+        let usage = |e: chrono_mappo::Error| Error::Usage(format!("--policy {shown}: {e}"));
+        let (n, d, h) = chrono_mappo::state::read_dims(&bytes).map_err(usage)?;
+        check_dims(path, env, n, d)?;
+        let cfg = chrono_mappo::MappoConfig { hidden: h, ..Default::default() };
+        let learner = chrono_mappo::Mappo::from_bytes(&cfg, &bytes, n, d).map_err(usage)?;
+        return Ok(Box::new(learner.actor(true).map_err(usage)?));
+    }
+    let (n, d, h) = chrono_maddpg::read_dims(path).map_err(|e| checkpoint_error("--policy", e))?;
+    check_dims(path, env, n, d)?;
+    let mut p = chrono_maddpg::Checkpoint::load_actors(path, n, d, h).map_err(|e| checkpoint_error("--policy", e))?;
+    p.set_noise_std(0.0);
+    Ok(Box::new(p))
+}
+
+/// A usage error, naming the flags that would fit, when a checkpoint's `n` agents and `d`
+/// observation floats per agent do not fit `env`.
+fn check_dims(path: &Path, env: &Env, n: usize, d: usize) -> Result<()> {
     let task = *env.task();
     let context = env.config().scenario.context;
     let shown = path.display();
-    let (n, d, h) = chrono_maddpg::read_dims(path).map_err(|e| checkpoint_error("--policy", e))?;
     if n != task.n_agents() {
         return Err(Error::Usage(format!(
             "--policy {shown}: the checkpoint has {n} agents, the rollout {} (use --agents {n})",
@@ -140,9 +161,7 @@ fn checkpoint_actors(path: &Path, env: &Env) -> Result<chrono_maddpg::ActorSnaps
             context.name()
         )));
     }
-    let mut p = chrono_maddpg::Checkpoint::load_actors(path, n, d, h).map_err(|e| checkpoint_error("--policy", e))?;
-    p.set_noise_std(0.0);
-    Ok(p)
+    Ok(())
 }
 
 #[cfg(test)]
