@@ -227,6 +227,8 @@ fn tiny_experiment_end_to_end_resume_and_shards() {
     );
     ok(chrono(&["plot", &csvs, s(&a.join("finetune/dr/task4/s1/eval-task4.csv")), "--out", s(&out)]));
     assert!(std::fs::read_to_string(&out).unwrap().contains("META"));
+    ok(chrono(&["plot", &csvs, "--x", "wall-seconds", "--out", s(&out)]));
+    assert!(std::fs::read_to_string(&out).unwrap().contains("wall seconds"));
     let o = chrono(&["plot", s(&a.join("finetune/dr/task4/s1/eval-task4.csv")), "--out", "x.pdf"]);
     assert_eq!(o.status.code(), Some(2));
 }

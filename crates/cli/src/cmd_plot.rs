@@ -20,8 +20,9 @@ pub struct Args {
     /// Title.
     #[arg(long, default_value = "")]
     title: String,
-    /// x axis: env-steps or first (episode / epoch, the CSV's first column).
-    #[arg(long, default_value = "env-steps", value_parser = ["env-steps", "first"])]
+    /// x axis: env-steps, wall-seconds (the mean over a band's seeds) or first (episode /
+    /// epoch, the CSV's first column).
+    #[arg(long, default_value = "env-steps", value_parser = ["env-steps", "wall-seconds", "first"])]
     x: String,
 }
 
@@ -31,7 +32,11 @@ pub fn run(a: Args) -> Result<()> {
         Some("svg") | Some("png") => {}
         _ => return Err(Usage(format!("--out {}: must end in .svg or .png", a.out.display())).into()),
     }
-    let axis = if a.x == "first" { XAxis::First } else { XAxis::EnvSteps };
+    let axis = match a.x.as_str() {
+        "first" => XAxis::First,
+        "wall-seconds" => XAxis::WallSeconds,
+        _ => XAxis::EnvSteps,
+    };
     let mut series = Vec::new();
     for arg in &a.csv {
         let (label, paths): (String, Vec<&str>) = match arg.split_once('=') {
@@ -46,11 +51,12 @@ pub fn run(a: Args) -> Result<()> {
         series.push(Series::from_band(label, &band, axis));
     }
     let mut spec = PlotSpec::fine_tuning(a.title.clone());
-    if axis == XAxis::First {
-        spec.x_label = "episodes / epochs".into();
-    } else {
-        spec.x_label = "env steps".into();
+    spec.x_label = match axis {
+        XAxis::First => "episodes / epochs",
+        XAxis::EnvSteps => "env steps",
+        XAxis::WallSeconds => "wall seconds",
     }
+    .into();
     chrono_report::plot_curves(&series, &spec, &a.out)?;
     println!("wrote {}", a.out.display());
     Ok(())

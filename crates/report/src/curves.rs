@@ -37,6 +37,9 @@ pub enum XAxis {
     First,
     /// Environment steps: Figure 6's "fine-tuning env steps" and the tables' columns.
     EnvSteps,
+    /// Wall-clock seconds since the run started (the mean over seeds at each row): what a
+    /// learner costs, for learners whose env steps cost different amounts of time.
+    WallSeconds,
 }
 
 /// One evaluation point of one run.
@@ -196,6 +199,8 @@ pub struct Band {
     pub x: Vec<u64>,
     /// Env steps, shared by all seeds.
     pub env_steps: Vec<u64>,
+    /// Mean over seeds of `wall_s` (seeds share the grid, not the clock).
+    pub wall_s: Vec<f64>,
     /// Mean over seeds of `mean_return`.
     pub mean: Vec<f64>,
     /// Sample std over seeds (0 for one seed).
@@ -213,6 +218,7 @@ impl Band {
         match axis {
             XAxis::First => self.x.iter().map(|&v| v as f64).collect(),
             XAxis::EnvSteps => self.env_steps.iter().map(|&v| v as f64).collect(),
+            XAxis::WallSeconds => self.wall_s.clone(),
         }
     }
 }
@@ -265,6 +271,7 @@ pub fn aggregate(curves: &[Curve]) -> Result<Band> {
         first_column: first.first_column.clone(),
         x: first.rows.iter().map(|r| r.x).collect(),
         env_steps: first.rows.iter().map(|r| r.env_steps).collect(),
+        wall_s: (0..k).map(|i| curves.iter().map(|c| c.rows[i].wall_s).sum::<f64>() / curves.len() as f64).collect(),
         mean: Vec::with_capacity(k),
         std: Vec::with_capacity(k),
         ci95: if curves.len() > 1 { Some(Vec::with_capacity(k)) } else { None },
@@ -307,6 +314,16 @@ mod tests {
     #[test]
     fn no_seeds_is_an_error_not_an_empty_band() {
         assert!(matches!(aggregate(&[]), Err(Error::NoCurves)));
+    }
+
+    #[test]
+    fn the_wall_axis_is_the_mean_over_seeds() {
+        let b: &str = "episode,env_steps,updates,wall_s,mean_return,ci95,std,n\n\
+                       0,0,0,0.3,-100.0,3.0,5.0,10\n5,125,10,0.6,-80.0,3.0,5.0,10\n";
+        let band = aggregate(&[curve(A, "a.csv").unwrap(), curve(b, "b.csv").unwrap()]).unwrap();
+        let wall = band.xs(XAxis::WallSeconds);
+        assert!((wall[0] - 0.2).abs() < 1e-12 && (wall[1] - 0.4).abs() < 1e-12, "{wall:?}");
+        assert_eq!(band.xs(XAxis::EnvSteps), vec![0.0, 125.0]);
     }
 
     #[test]
