@@ -129,6 +129,15 @@ fn a_mappo_run_writes_its_outputs_and_resumes_bit_for_bit() {
     let curve = std::fs::read_to_string(ft.join("eval-task5.csv")).unwrap();
     assert_eq!(curve.lines().count(), 6, "rows at 0..=4: {curve}");
     assert!(curve.starts_with("iteration,env_steps"), "{curve}");
+    // Restarting the exploration (log-std) leaves the start's mean action, so its zero-shot
+    // row, as it was, and changes what the fine-tuning learns.
+    let wide = tmp("ft-wide");
+    ok(&["eval", "--task", "5", "--checkpoint", s(&ck), "--set", "mappo-finetune.log-std=0", "--out", s(&wide)]);
+    let wide_curve = std::fs::read_to_string(wide.join("eval-task5.csv")).unwrap();
+    let row = |c: &str, i: usize| c.lines().nth(i).unwrap().split(',').nth(4).unwrap().to_string();
+    assert_eq!(row(&wide_curve, 1), row(&curve, 1), "zero-shot rows:\n{wide_curve}\n{curve}");
+    assert_ne!(row(&wide_curve, 5), row(&curve, 5), "last rows:\n{wide_curve}\n{curve}");
+    let _ = std::fs::remove_dir_all(&wide);
     let o = chrono(&["eval", "--task", "5", "--checkpoint", s(&ck), "--out", s(&ft_cut), "--stop-after", "1"]);
     assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
     ok(&["eval", "--resume", s(&ft_cut)]);

@@ -192,6 +192,13 @@ impl Mappo {
     pub fn set_lr_scale(&mut self, scale: f64) {
         self.lr_scale = scale;
     }
+    /// Set every action component's log standard deviation to `log_std` (the exploration of
+    /// the sampled actions; the deterministic actor, its mean, is unchanged). The Adam moments
+    /// of the log-std are left as they are.
+    pub fn set_log_std(&mut self, log_std: f32) {
+        let s = &self.layout.specs[ix::LOG_STD];
+        self.params[s.offset..s.offset + s.len].fill(log_std);
+    }
     /// Update the actor (and its log-std) from the next update on, or hold it and update only
     /// the value (a value warm-up: a pre-trained value fit to other tasks first learns this
     /// one's returns, so that its advantages do not move a good actor the wrong way). A held

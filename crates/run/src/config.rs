@@ -210,11 +210,18 @@ pub struct MappoBudget {
     /// first learns this order's returns, so that its advantages do not pull a good start
     /// down. They count in `iterations` and in the learning-rate anneal. Default 0.
     pub value_warmup: u64,
+    /// `[mappo-finetune]` only: the log standard deviation the fine-tuning's actor starts
+    /// exploring with, in place of the start's own (a pre-training can end with a small std,
+    /// e.g. 0.2 for META or 0.03 for DR at N = 4, beta 3, too little to find a new order's
+    /// behaviour). The mean action, and so the zero-shot evaluation, is unchanged. In
+    /// [-10, 2]; default: the start's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub log_std: Option<f64>,
 }
 
 impl Default for MappoBudget {
     fn default() -> Self {
-        MappoBudget { iterations: 1400, eval_every: 20, checkpoint_every: 100, value_warmup: 0 }
+        MappoBudget { iterations: 1400, eval_every: 20, checkpoint_every: 100, value_warmup: 0, log_std: None }
     }
 }
 
@@ -222,7 +229,7 @@ impl MappoBudget {
     /// `[mappo-finetune]`'s defaults: 20 iterations (128,000 env steps at 256 worlds), an
     /// evaluation after each.
     pub fn finetune() -> Self {
-        MappoBudget { iterations: 20, eval_every: 1, checkpoint_every: 5, value_warmup: 0 }
+        MappoBudget { iterations: 20, eval_every: 1, checkpoint_every: 5, value_warmup: 0, log_std: None }
     }
 
     /// `[mappo-finetune]` as read: the keys it sets over [`MappoBudget::finetune`]'s defaults
@@ -235,6 +242,7 @@ impl MappoBudget {
             eval_every: Option<u64>,
             checkpoint_every: Option<u64>,
             value_warmup: Option<u64>,
+            log_std: Option<f64>,
         }
         let k = Keys::deserialize(d)?;
         let f = MappoBudget::finetune();
@@ -243,6 +251,7 @@ impl MappoBudget {
             eval_every: k.eval_every.unwrap_or(f.eval_every),
             checkpoint_every: k.checkpoint_every.unwrap_or(f.checkpoint_every),
             value_warmup: k.value_warmup.unwrap_or(f.value_warmup),
+            log_std: k.log_std,
         })
     }
 
@@ -260,6 +269,18 @@ impl MappoBudget {
                 self.value_warmup.to_string(),
                 format!("must be less than {section}.iterations = {}", self.iterations),
             ));
+        }
+        if let Some(ls) = self.log_std {
+            if section != "mappo-finetune" {
+                return Err((
+                    format!("{section}.log-std"),
+                    ls.to_string(),
+                    "only a fine-tuning restarts the exploration ([mappo-finetune]); a run from random weights starts at mappo.log-std-init".into(),
+                ));
+            }
+            if !(ls.is_finite() && (-10.0..=2.0).contains(&ls)) {
+                return Err((format!("{section}.log-std"), ls.to_string(), "must be in [-10, 2]".into()));
+            }
         }
         Ok(())
     }
@@ -1045,6 +1066,14 @@ mod tests {
         let e =
             parse("x.toml", "[run]\nlearner = \"mappo\"\n[mappo-finetune]\nevery = 2\n", &[]).unwrap_err().to_string();
         assert!(e.starts_with("x.toml:4") && e.contains("every"), "{e}");
+        let sets = ["run.learner=mappo".to_string(), "mappo-finetune.log-std=-1.0".into()];
+        assert_eq!(parse("x.toml", "", &sets).unwrap().cfg.mappo_finetune.log_std, Some(-1.0));
+        let sets = ["run.learner=mappo".to_string(), "mappo-train.log-std=-1.0".into()];
+        let e = parse("x.toml", "", &sets).unwrap_err().to_string();
+        assert!(e.starts_with("--set mappo-train.log-std=-1.0: only a fine-tuning"), "{e}");
+        let sets = ["run.learner=mappo".to_string(), "mappo-finetune.log-std=3".into()];
+        let e = parse("x.toml", "", &sets).unwrap_err().to_string();
+        assert_eq!(e, "--set mappo-finetune.log-std=3: must be in [-10, 2]");
         let sets = ["run.learner=mappo".to_string(), "mappo-finetune.value-warmup=20".into()];
         let e = parse("x.toml", "", &sets).unwrap_err().to_string();
         assert_eq!(e, "--set mappo-finetune.value-warmup=20: must be less than mappo-finetune.iterations = 20");

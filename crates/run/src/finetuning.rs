@@ -144,20 +144,24 @@ fn unit(r: &Resolved) -> Unit {
 }
 
 /// The MAPPO learner a fine-tuning starts from: the checkpoint's (its Adam moments zeroed) or
-/// fresh weights from the run's init stream.
+/// fresh weights from the run's init stream, exploring at `[mappo-finetune].log-std` when set.
 fn mappo_start(r: &Resolved, from: &Start, seed: u64) -> Result<Mappo> {
     let n = r.cfg.env.agents;
     let d = chrono_env::obs_dim(n);
-    match from {
+    let mut m = match from {
         Start::Checkpoint(p) => {
             let bytes = std::fs::read(p).map_err(|e| Error::Usage(format!("--checkpoint {}: {e}", p.display())))?;
             let mut m = Mappo::from_bytes(&r.cfg.mappo, &bytes, n, d)
                 .map_err(|e| Error::Usage(format!("--checkpoint {}: {e}", p.display())))?;
             m.reset_optimizer();
-            Ok(m)
+            m
         }
-        Start::Random => Ok(r.cfg.mappo.init(n, d, &mut stream(seed, Stream::Init, 0))?),
+        Start::Random => r.cfg.mappo.init(n, d, &mut stream(seed, Stream::Init, 0))?,
+    };
+    if let Some(ls) = r.cfg.mappo_finetune.log_std {
+        m.set_log_std(ls as f32);
     }
+    Ok(m)
 }
 
 /// Start fine-tuning `start` with `r` (already [`Resolved::for_finetuning`], its `run.seed`
