@@ -196,7 +196,7 @@ impl PlannerSection {
 #[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
 pub struct MappoBudget {
     /// PPO iterations of the run; the learning rate anneals to 0 over them. Default 1,400 for
-    /// training (93-115 CPU s at 256 worlds, docs/experiments/how-fast-does-mappo-train.md),
+    /// training (93-121 CPU s at 256 worlds, docs/experiments/how-fast-does-mappo-train.md),
     /// 20 for fine-tuning.
     pub iterations: u64,
     /// Iterations between evaluation rows (a row is also written before the first). Default
