@@ -4,11 +4,12 @@
 use chrono_env::{EnvConfig, Flow, Rollout, Task};
 use chrono_maddpg::{ActorPrior, MaddpgConfig};
 use chrono_meta::{
-    finetune, stream, EvalConfig, EvalRow, FinetuneConfig, GateConfig, GateState, Learner, Reporter, Schedule, Stream,
+    finetune, stream, EvalConfig, EvalRow, FinetuneConfig, GateConfig, GateState, Learner, Schedule, Stream,
+    TrainState, Units,
 };
 
 struct Rows(Vec<(u64, u64)>);
-impl Reporter for Rows {
+impl Units<TrainState> for Rows {
     fn row(&mut self, r: &EvalRow) -> chrono_meta::Result<Flow> {
         self.0.push((r.episodes, r.env_steps));
         Ok(Flow::Continue)

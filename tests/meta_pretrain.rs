@@ -2,10 +2,12 @@
 //! the same seed gives the same bits, and META and DR do differ.
 use chrono_env::{EnvConfig, Flow, Task};
 use chrono_maddpg::MaddpgConfig;
-use chrono_meta::{pretrain, stream, EvalConfig, EvalRow, Learner, Method, PretrainConfig, Reporter, Schedule, Stream};
+use chrono_meta::{
+    pretrain, stream, EvalConfig, EvalRow, Learner, Method, PretrainConfig, Schedule, Stream, TrainState, Units,
+};
 
 struct Rows(Vec<(u64, u64, u64, u64)>);
-impl Reporter for Rows {
+impl Units<TrainState> for Rows {
     fn row(&mut self, r: &EvalRow) -> chrono_meta::Result<Flow> {
         self.0.push((r.episodes, r.env_steps, r.updates, r.eval.mean.to_bits()));
         Ok(Flow::Continue)

@@ -19,7 +19,7 @@ use crate::error::{check, Error, Result};
 use crate::evaluate::EvalConfig;
 use crate::gate::GateConfig;
 use crate::learner::{LearnReward, Learner, Schedule};
-use crate::reporter::{EvalRow, Reporter};
+use crate::reporter::{EvalRow, Units};
 use crate::state::{Shape, TrainState};
 use crate::train::{train_from, TrainConfig};
 
@@ -213,7 +213,7 @@ pub fn finetune(
     cfg: &FinetuneConfig,
     eval: &EvalConfig,
     seed: u64,
-    reporter: &mut dyn Reporter,
+    reporter: &mut dyn Units<TrainState>,
 ) -> Result<(Learner, EvalRow)> {
     let mut state = TrainState::train(finetune_learner(maddpg, schedule, cfg)?, seed);
     let last = finetune_from(&mut state, env, task, cfg, eval, reporter)?;
@@ -230,7 +230,7 @@ pub fn finetune_from(
     task: Task,
     cfg: &FinetuneConfig,
     eval: &EvalConfig,
-    reporter: &mut dyn Reporter,
+    reporter: &mut dyn Units<TrainState>,
 ) -> Result<EvalRow> {
     cfg.validate()?;
     train_from(state, env, &[task], &[task], &finetune_train_config(cfg), eval, reporter)

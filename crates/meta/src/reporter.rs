@@ -1,17 +1,17 @@
 //! What training hands the outside world: an evaluation row per `eval_every` units, progress
-//! after every episode, and the whole training state after every unit (to save it). The one
-//! place the library talks to a CSV writer, a progress bar or a stop flag.
+//! after every unit, and the whole training state after every unit (to save it). The one place
+//! a protocol talks to a CSV writer, a progress bar or a stop flag, for every learner: chrono-run's
+//! driver implements [`Units`] once and every protocol of every learner reports through it.
 
 use chrono_env::Flow;
 
-use crate::error::Result;
-use crate::state::TrainState;
+use crate::error::{Error, Result};
 use crate::stats::Summary;
 
 /// One evaluation row of a learning curve.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EvalRow {
-    /// Training episodes (or epochs, for META) completed.
+    /// Units (episodes, epochs or PPO iterations) completed.
     pub episodes: u64,
     /// Env steps taken by training so far.
     pub env_steps: u64,
@@ -23,28 +23,41 @@ pub struct EvalRow {
     pub eval: Summary,
 }
 
-/// Where evaluation rows and progress go (CSV, progress bar, stop flag): the one place the
-/// library talks to the outside. Returning `Flow::Stop` ends training after the current unit
-/// (episode or epoch), without an extra row.
-pub trait Reporter {
+/// Where a protocol reports, after every unit: its progress, an evaluation row when one is
+/// due, then the whole state `S` (a reporter that saves states does it here when due or
+/// stopping). `Flow::Stop` from `row` or `progress` ends the run after the current unit,
+/// without an extra row.
+pub trait Units<S> {
     /// A new evaluation row.
     fn row(&mut self, row: &EvalRow) -> Result<Flow>;
-    /// Called after every training episode.
-    fn progress(&mut self, _episodes: u64, _env_steps: u64) -> Flow {
+    /// Units done and env steps so far.
+    fn progress(&mut self, _done: u64, _env_steps: u64) -> Flow {
         Flow::Continue
     }
-    /// Called after every unit (episode or epoch), after its row if it had one, with the whole
-    /// training state: a reporter that writes checkpoints saves it here when it wants to.
-    fn checkpoint(&mut self, _state: &TrainState) -> Result<()> {
+    /// The state after a unit, after its row if it had one.
+    fn checkpoint(&mut self, _state: &S) -> Result<()> {
         Ok(())
     }
 }
 
-/// Hand `row` to the reporter (a resumed run passes none for the row it already wrote).
-pub(crate) fn emit(row: EvalRow, reporter: Option<&mut dyn Reporter>) -> Result<(EvalRow, Flow)> {
-    let flow = match reporter {
-        Some(rep) => rep.row(&row)?,
-        None => Flow::Continue,
-    };
-    Ok((row, flow))
+/// What a protocol reports after each unit: its progress, then the row every `eval_every` units
+/// and at the last of `units` (`row` evaluates it; `last` keeps the newest). A stop adds no row
+/// of its own, so a resumed run reports exactly the rows of an uninterrupted one. The flow to go
+/// on with: a stop from the progress or from writing the row.
+pub fn report_unit<S, E: From<Error>>(
+    rep: &mut dyn Units<S>,
+    (done, env_steps): (u64, u64),
+    (eval_every, units): (u64, u64),
+    last: &mut EvalRow,
+    row: impl FnOnce() -> std::result::Result<EvalRow, E>,
+) -> std::result::Result<Flow, E> {
+    let mut flow = rep.progress(done, env_steps);
+    if done.is_multiple_of(eval_every) || done == units {
+        *last = row()?;
+        let f = rep.row(last)?;
+        if flow == Flow::Continue {
+            flow = f;
+        }
+    }
+    Ok(flow)
 }

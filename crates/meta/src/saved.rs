@@ -213,7 +213,7 @@ impl TrainState {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::pretrain::Method;
+    use crate::protocol::Method;
     use crate::streams::{stream, Stream};
     use chrono_env::{Env, EnvConfig, Rollout, Task};
     use rand::Rng;

@@ -1,6 +1,6 @@
 //! The whole state of a training run between two units (episodes, or epochs of pre-training):
 //! everything [`crate::train_from`] and [`crate::pretrain_from`] need to continue exactly as if
-//! they had never stopped. A [`crate::Reporter`] is handed it after every unit; its saved form
+//! they had never stopped. A [`crate::Units`] reporter is handed it after every unit; its saved form
 //! (named byte blobs and a manifest, no files) is in [`crate::saved`].
 
 use chrono_maddpg::Maddpg;

@@ -1,9 +1,7 @@
 //! Training one MADDPG on one task (or, for domain randomization, on a task drawn per episode),
 //! with an evaluation row every `eval_every` episodes.
 
-use std::time::Instant;
-
-use chrono_env::{Env, Flow, Rollout, Task};
+use chrono_env::{Env, Rollout, Task};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -11,7 +9,8 @@ use crate::error::{check, Error, Result};
 use crate::evaluate::{evaluate, EvalConfig};
 use crate::gate::{GateConfig, GateState};
 use crate::learner::Learner;
-use crate::reporter::{emit, EvalRow, Reporter};
+use crate::protocol::{run_units, UnitLearner};
+use crate::reporter::{EvalRow, Units};
 use crate::state::{Base, Shape, SingleTask, Slot, TrainState};
 use crate::streams::{stream, Rngs, Stream};
 
@@ -60,7 +59,7 @@ pub fn train(
     cfg: &TrainConfig,
     eval: &EvalConfig,
     seed: u64,
-    reporter: &mut dyn Reporter,
+    reporter: &mut dyn Units<TrainState>,
 ) -> Result<EvalRow> {
     let mut state = TrainState::train(learner.clone(), seed);
     let last = train_from(&mut state, env, tasks, eval_tasks, cfg, eval, reporter);
@@ -71,11 +70,8 @@ pub fn train(
 }
 
 /// Continue single-task training from `state` (fresh from [`TrainState::train`], or loaded)
-/// until `cfg.episodes` episodes are done or the reporter says stop. A fresh state reports a
-/// row before training; a resumed one continues after its last unit, so the rows it reports
-/// are exactly those an uninterrupted run would have reported from there. After every
-/// episode the reporter gets [`Reporter::progress`], the row (every `eval_every` episodes, at
-/// the end and when stopping) and then [`Reporter::checkpoint`] with the state.
+/// until `cfg.episodes` episodes are done or the reporter says stop: the protocol's
+/// [`run_units`] with an episode of MADDPG (or a gate's comparison episode) as the unit.
 #[allow(clippy::too_many_arguments)]
 pub fn train_from(
     state: &mut TrainState,
@@ -84,26 +80,11 @@ pub fn train_from(
     eval_tasks: &[Task],
     cfg: &TrainConfig,
     eval: &EvalConfig,
-    reporter: &mut dyn Reporter,
+    reporter: &mut dyn Units<TrainState>,
 ) -> Result<EvalRow> {
     cfg.validate()?;
     eval.validate()?;
-    const PROTOCOL: &str = "single-task training";
     let base = state.single_task(PROTOCOL)?.base;
-    let start = Instant::now();
-    let wall0 = state.wall_s;
-    let mut rollout = Rollout::new(env);
-    let row = |learner: &Learner, env: &mut Env, reporter: Option<&mut dyn Reporter>| -> Result<(EvalRow, Flow)> {
-        let s = evaluate(env, eval_tasks, &mut learner.greedy_policy(), eval)?;
-        let r = EvalRow {
-            episodes: learner.episodes - base.episodes,
-            env_steps: learner.env_steps - base.env_steps,
-            updates: learner.maddpg.updates() - base.updates,
-            wall_s: wall0 + start.elapsed().as_secs_f64(),
-            eval: s,
-        };
-        emit(r, reporter)
-    };
     if cfg.gate.every > 0 && tasks.len() != 1 {
         return Err(Error::Report(format!("a gate compares policies on one task, this run has {}", tasks.len())));
     }
@@ -115,50 +96,93 @@ pub fn train_from(
         }
         single.gate = Some(GateState::new(&single.slot.learner));
     }
-    let (mut last, mut flow) = if resumed {
-        // Resumed: the row of this unit is already out; recompute it only as the return value.
-        row(&single.slot.learner, env, None)?
-    } else {
-        row(&single.slot.learner, env, Some(reporter))?
-    };
-    while flow == Flow::Continue && state.done < cfg.episodes {
+    let rollout = Rollout::new(env);
+    let mut episodes = Episodes { state, env, rollout, tasks, eval_tasks, cfg, eval, base };
+    run_units(&mut episodes, cfg.episodes, cfg.eval_every, reporter)
+}
+
+/// What errors call this protocol.
+const PROTOCOL: &str = "single-task training";
+
+/// MADDPG's side of single-task training: a unit is one exploring episode of one world (on a
+/// task drawn from the task stream when there are several), or a gate's comparison episode.
+struct Episodes<'a> {
+    state: &'a mut TrainState,
+    env: &'a mut Env,
+    rollout: Rollout,
+    tasks: &'a [Task],
+    eval_tasks: &'a [Task],
+    cfg: &'a TrainConfig,
+    eval: &'a EvalConfig,
+    /// The learner's counters when training started: rows count from there.
+    base: Base,
+}
+
+impl Episodes<'_> {
+    fn single(&mut self) -> Result<&mut SingleTask> {
+        self.state.single_task(PROTOCOL)
+    }
+}
+
+impl UnitLearner for Episodes<'_> {
+    type Error = Error;
+    type State = TrainState;
+
+    fn done(&self) -> u64 {
+        self.state.done
+    }
+    fn env_steps(&self) -> u64 {
+        self.state.slots()[0].learner.env_steps - self.base.env_steps
+    }
+    fn wall_s(&self) -> f64 {
+        self.state.wall_s
+    }
+    fn set_wall_s(&mut self, secs: f64) {
+        self.state.wall_s = secs;
+    }
+    fn state(&self) -> &TrainState {
+        self.state
+    }
+
+    fn unit(&mut self, units: u64) -> Result<()> {
+        let (cfg, tasks, base) = (self.cfg, self.tasks, self.base);
         let TrainState { shape: Shape::SingleTask(SingleTask { slot, gate, .. }), tasks: task_rng, done, .. } =
-            &mut *state
+            &mut *self.state
         else {
-            // Checked above; training does not change a state's shape.
+            // Checked by `train_from`; training does not change a state's shape.
             return Err(Error::Report(format!("{PROTOCOL} continues a single-task state")));
         };
         match gate {
-            // A comparison episode (a gated run has one task, checked above).
-            Some(g) if g.due(&cfg.gate, *done, cfg.episodes) => {
-                env.set_task(tasks[0])?;
-                g.step(&cfg.gate, &mut slot.learner, env, &mut rollout, &slot.rngs.env)?;
+            // A comparison episode (a gated run has one task, checked by `train_from`).
+            Some(g) if g.due(&cfg.gate, *done, units) => {
+                self.env.set_task(tasks[0])?;
+                g.step(&cfg.gate, &mut slot.learner, self.env, &mut self.rollout, &slot.rngs.env)?;
             }
             _ => {
                 if tasks.len() > 1 {
-                    env.set_task(tasks[task_rng.random_range(0..tasks.len())])?;
+                    self.env.set_task(tasks[task_rng.random_range(0..tasks.len())])?;
                 } else {
-                    env.set_task(tasks[0])?;
+                    self.env.set_task(tasks[0])?;
                 }
-                slot.learner.train_episode(env, &mut rollout, &mut slot.rngs)?;
+                slot.learner.train_episode(self.env, &mut self.rollout, &mut slot.rngs)?;
             }
         }
-        let (units, steps) = (slot.learner.episodes - base.episodes, slot.learner.env_steps - base.env_steps);
-        *done = units;
-        flow = reporter.progress(units, steps);
-        // A stop adds no row of its own: a resumed run then reports exactly the rows of an
-        // uninterrupted one.
-        if units % cfg.eval_every == 0 || units == cfg.episodes {
-            let (r, f) = row(&slot.learner, env, Some(reporter))?;
-            last = r;
-            if flow == Flow::Continue {
-                flow = f;
-            }
-        }
-        state.wall_s = wall0 + start.elapsed().as_secs_f64();
-        reporter.checkpoint(state)?;
+        *done = slot.learner.episodes - base.episodes;
+        Ok(())
     }
-    Ok(last)
+
+    fn row(&mut self, wall_s: f64) -> Result<EvalRow> {
+        let (eval_tasks, eval, base) = (self.eval_tasks, self.eval, self.base);
+        let learner = &self.single()?.slot.learner;
+        let mut policy = learner.greedy_policy();
+        let (episodes, env_steps, updates) = (
+            learner.episodes - base.episodes,
+            learner.env_steps - base.env_steps,
+            learner.maddpg.updates() - base.updates,
+        );
+        let s = evaluate(self.env, eval_tasks, &mut policy, eval)?;
+        Ok(EvalRow { episodes, env_steps, updates, wall_s, eval: s })
+    }
 }
 
 impl TrainState {

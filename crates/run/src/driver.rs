@@ -9,12 +9,13 @@
 //! protocol's ([`Unit`]): for MADDPG an episode (single-task training, fine-tuning) or an
 //! epoch (pre-training), for MAPPO one PPO iteration (a rollout of `mappo.envs` worlds for
 //! `mappo.rollout-steps` steps, then its minibatch epochs). A protocol reports to the driver
-//! through [`Units`] and continues a state that is [`state::Saved`].
+//! through chrono-meta's [`Units`] and continues a state that is [`state::Saved`].
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use chrono_env::Flow;
-use chrono_meta::{EvalRow, Reporter, TrainState};
+use chrono_meta::EvalRow;
+pub use chrono_meta::{report_unit, Units};
 
 use crate::csv_log::CsvLog;
 use crate::dir::{CHECKPOINT, REFERENCES};
@@ -71,55 +72,6 @@ pub fn curve_row(r: &EvalRow) -> chrono_report::curves::Row {
         ci95: r.eval.ci95,
         std: r.eval.std,
         n: r.eval.n as u64,
-    }
-}
-
-/// Where a protocol reports, after every unit: its progress, an evaluation row when one is
-/// due, then the whole state (the driver saves it when due or stopping). `Flow::Stop` from
-/// `row` or `progress` ends the run after the current unit.
-pub trait Units<S> {
-    /// A new evaluation row.
-    fn row(&mut self, row: &EvalRow) -> chrono_meta::Result<Flow>;
-    /// Units done and env steps so far.
-    fn progress(&mut self, done: u64, env_steps: u64) -> Flow;
-    /// The state after a unit.
-    fn checkpoint(&mut self, state: &S) -> chrono_meta::Result<()>;
-}
-
-/// What a protocol reports after each unit: its progress, then the row every `eval_every` units
-/// and at the last of `units` (`row` evaluates it; `last` keeps the newest). A stop adds no row
-/// of its own, so a resumed run reports exactly the rows of an uninterrupted one. The flow to go
-/// on with: a stop from the progress or from writing the row.
-pub fn report_unit<S>(
-    rep: &mut dyn Units<S>,
-    (done, env_steps): (u64, u64),
-    (eval_every, units): (u64, u64),
-    last: &mut EvalRow,
-    row: impl FnOnce() -> Result<EvalRow>,
-) -> Result<Flow> {
-    let mut flow = rep.progress(done, env_steps);
-    if done % eval_every == 0 || done == units {
-        *last = row()?;
-        let f = rep.row(last)?;
-        if flow == Flow::Continue {
-            flow = f;
-        }
-    }
-    Ok(flow)
-}
-
-/// chrono-meta's [`Reporter`] (MADDPG's protocols) over the driver's [`Units`].
-pub struct MetaReporter<'r>(pub &'r mut dyn Units<TrainState>);
-
-impl Reporter for MetaReporter<'_> {
-    fn row(&mut self, r: &EvalRow) -> chrono_meta::Result<Flow> {
-        self.0.row(r)
-    }
-    fn progress(&mut self, done: u64, env_steps: u64) -> Flow {
-        self.0.progress(done, env_steps)
-    }
-    fn checkpoint(&mut self, state: &TrainState) -> chrono_meta::Result<()> {
-        self.0.checkpoint(state)
     }
 }
 

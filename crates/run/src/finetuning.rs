@@ -14,7 +14,7 @@ use chrono_meta::{stream, EvalRow, Stream, TrainState};
 use crate::config::{LearnerKind, Resolved};
 use crate::csv_log::CsvLog;
 use crate::dir::{self, RunKind, CHECKPOINT, CONFIG, RUNS};
-use crate::driver::{self, Ending, Job, MetaReporter, Protocol, Unit, Units};
+use crate::driver::{self, Ending, Job, Protocol, Unit, Units};
 use crate::error::{checkpoint_error, Error, Result};
 use crate::mappo_state::MappoState;
 use crate::references::References;
@@ -323,7 +323,7 @@ impl Protocolled for TrainState {
     }
     fn protocol(st: &mut Self, r: &Resolved, rep: &mut dyn Units<Self>) -> Result<EvalRow> {
         let mut env = r.env.init(r.task)?;
-        Ok(chrono_meta::finetune_from(st, &mut env, r.task, &r.cfg.finetune, &r.cfg.eval, &mut MetaReporter(rep))?)
+        Ok(chrono_meta::finetune_from(st, &mut env, r.task, &r.cfg.finetune, &r.cfg.eval, rep)?)
     }
 }
 

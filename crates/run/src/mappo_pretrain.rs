@@ -17,14 +17,15 @@
 //! mean action) on the run's fixed evaluation episodes of every training task, pooled (as
 //! MADDPG's pre-training), before the first epoch and every `pretrain.eval-every` epochs.
 
-use std::time::Instant;
-
-use chrono_env::{EnvConfig, Flow, Task};
-use chrono_meta::{meta_step, sample_tasks, EvalConfig, EvalRow, Method, OptimizerMode, PretrainConfig};
+use chrono_env::{EnvConfig, Task};
+use chrono_meta::{
+    meta_step, run_epochs, EpochLearner, EvalConfig, EvalRow, Form, InnerLoop, Method, OptimizerMode, PretrainConfig,
+    Units,
+};
+use rand_chacha::ChaCha8Rng;
 
 use crate::config::MappoPretrain;
-use crate::driver::{report_unit, Units};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::fault;
 use crate::mappo_pretrain_state::{InnerLearner, MappoPretrainState, TaskWorlds};
 
@@ -45,33 +46,94 @@ pub struct PretrainSpec<'a> {
 }
 
 /// Continue `st` (fresh from [`MappoPretrainState::new`], or loaded) until `pretrain.epochs`
-/// are done or the reporter says stop. A fresh state reports a row before training; a resumed
-/// one continues after its last epoch, so the rows it reports are exactly those an
-/// uninterrupted run would have reported from there. After every epoch the reporter gets
-/// [`Units::progress`], the row (every `eval-every` epochs and at the end) and then
-/// [`Units::checkpoint`] with the state.
+/// are done or the reporter says stop: chrono-meta's [`run_epochs`] (the protocol every
+/// learner pre-trains with) with PPO iterations in the inner loops.
 pub fn pretrain_from(
     st: &mut MappoPretrainState,
     spec: &PretrainSpec<'_>,
     rep: &mut dyn Units<MappoPretrainState>,
 ) -> Result<EvalRow> {
-    let cfg = spec.pretrain;
-    cfg.validate(spec.tasks.len())?;
-    spec.eval.validate()?;
-    let learners = crate::mappo_pretrain_state::inner_learners(spec.method, spec.tasks.len());
-    if st.inner.len() != learners || st.worlds.len() != spec.tasks.len() {
+    if st.worlds.len() != spec.tasks.len() {
         return Err(fault!(
-            "a {:?} pre-training on {} tasks has {learners} learners and as many sets of worlds as tasks; this state has {} and {}",
-            spec.method,
+            "a pre-training on {} tasks has as many sets of worlds as tasks; this state has {}",
             spec.tasks.len(),
-            st.inner.len(),
             st.worlds.len()
         ));
     }
-    let start = Instant::now();
-    let wall0 = st.wall_s;
-    let row = |st: &MappoPretrainState| -> Result<EvalRow> {
-        let mut actor = st.theta.actor(true)?;
+    run_epochs(&mut Epochs { st, spec }, spec.method, spec.pretrain, spec.eval, rep)
+}
+
+/// MAPPO's side of pre-training: an inner loop is `mappo-pretrain.iterations` PPO iterations
+/// of a task's learner on that task's worlds; every parameter (the actor, its log-stds and the
+/// value) is a meta parameter; both learning rates follow the epochs (`mappo.anneal-lr`).
+struct Epochs<'a, 's> {
+    st: &'a mut MappoPretrainState,
+    spec: &'a PretrainSpec<'s>,
+}
+
+/// One MAPPO inner loop: a task's learner with its streams, on that task's worlds.
+struct Iterations<'a> {
+    one: &'a mut InnerLearner,
+    worlds: &'a mut TaskWorlds,
+    iterations: u64,
+}
+
+impl InnerLoop for Iterations<'_> {
+    type Error = Error;
+    fn run(&mut self) -> Result<u64> {
+        iterate(self.one, self.worlds, self.iterations)
+    }
+}
+
+impl Epochs<'_, '_> {
+    /// Both learning rates' factor in `epoch`.
+    fn lr_scale(&self, epoch: u64) -> f64 {
+        self.st.theta.config().lr_scale(epoch, self.spec.pretrain.epochs)
+    }
+}
+
+impl EpochLearner for Epochs<'_, '_> {
+    type Error = Error;
+    type State = MappoPretrainState;
+    type Inner<'b>
+        = Iterations<'b>
+    where
+        Self: 'b;
+
+    fn n_tasks(&self) -> usize {
+        self.spec.tasks.len()
+    }
+    fn n_learners(&self) -> usize {
+        self.st.inner.len()
+    }
+    fn done(&self) -> u64 {
+        self.st.done
+    }
+    fn set_done(&mut self, epochs: u64) {
+        self.st.done = epochs;
+    }
+    fn env_steps(&self) -> u64 {
+        self.st.env_steps
+    }
+    fn add_env_steps(&mut self, steps: u64) {
+        self.st.env_steps += steps;
+    }
+    fn wall_s(&self) -> f64 {
+        self.st.wall_s
+    }
+    fn set_wall_s(&mut self, secs: f64) {
+        self.st.wall_s = secs;
+    }
+    fn task_stream(&mut self) -> &mut ChaCha8Rng {
+        &mut self.st.tasks
+    }
+    fn state(&self) -> &MappoPretrainState {
+        self.st
+    }
+
+    fn row(&mut self, wall_s: f64) -> Result<EvalRow> {
+        let spec = self.spec;
+        let mut actor = self.st.theta.actor(true)?;
         let mut returns = Vec::with_capacity(spec.tasks.len() * spec.eval.episodes);
         for &task in spec.tasks {
             returns.extend(chrono_mappo::evaluate_batched(
@@ -83,63 +145,63 @@ pub fn pretrain_from(
             )?);
         }
         Ok(EvalRow {
-            episodes: st.done,
-            env_steps: st.env_steps,
-            updates: st.updates(),
-            wall_s: wall0 + start.elapsed().as_secs_f64(),
+            episodes: self.st.done,
+            env_steps: self.st.env_steps,
+            updates: self.st.updates(),
+            wall_s,
             eval: chrono_meta::stats::try_summarize(&returns)?,
         })
-    };
-    let mut last = row(st)?;
-    // Resumed: the row of this epoch is already out; it is only the return value.
-    let mut flow = if st.done > 0 { Flow::Continue } else { rep.row(&last)? };
-    while flow == Flow::Continue && st.done < cfg.epochs {
-        let epoch = st.done;
-        let chosen = sample_tasks(spec.tasks.len(), cfg.tasks_per_epoch, &mut st.tasks);
-        let scale = st.theta.config().lr_scale(epoch, cfg.epochs);
-        let MappoPretrainState { theta, inner, worlds, .. } = st;
-        let steps = match spec.method {
-            Method::Dr => {
-                let one = &mut inner[0];
-                one.learner.set_lr_scale(scale);
-                let mut steps = 0;
-                for &t in &chosen {
-                    steps += iterate(one, &mut worlds[t], spec.inner.iterations)?;
-                }
-                *theta = one.learner.clone();
-                steps
-            }
-            Method::Meta => {
-                for &t in &chosen {
-                    let l = &mut inner[t].learner;
-                    l.params_mut().copy_from_slice(theta.params());
-                    if cfg.optimizer == OptimizerMode::Fresh {
-                        l.reset_optimizer();
-                    }
-                    l.set_lr_scale(scale);
-                }
-                let steps = inner_loops(inner, worlds, &chosen, spec.inner.iterations, cfg.threads)?;
-                let phis: Vec<&[f32]> = chosen.iter().map(|&t| inner[t].learner.params()).collect();
-                meta_step(theta.params_mut(), &phis, cfg.eps.at(epoch, cfg.epochs), cfg.form);
-                if let Some(k) = theta.params().iter().position(|w| !w.is_finite()) {
-                    let what = chrono_meta::learner::weight_name(theta.layout(), k);
-                    return Err(chrono_meta::Error::NonFinite {
-                        what: format!("meta {what}"),
-                        place: format!("epoch {epoch}"),
-                    }
-                    .into());
-                }
-                steps
-            }
-        };
-        st.env_steps += steps;
-        st.done = epoch + 1;
-        let every = (cfg.eval_every, cfg.epochs);
-        flow = report_unit(rep, (st.done, st.env_steps), every, &mut last, || row(st))?;
-        st.wall_s = wall0 + start.elapsed().as_secs_f64();
-        rep.checkpoint(st)?;
     }
-    Ok(last)
+
+    fn dr_epoch(&mut self, chosen: &[usize], epoch: u64) -> Result<u64> {
+        let scale = self.lr_scale(epoch);
+        let MappoPretrainState { theta, inner, worlds, .. } = &mut *self.st;
+        let one = &mut inner[0];
+        one.learner.set_lr_scale(scale);
+        let mut steps = 0;
+        for &t in chosen {
+            steps += iterate(one, &mut worlds[t], self.spec.inner.iterations)?;
+        }
+        *theta = one.learner.clone();
+        Ok(steps)
+    }
+
+    fn start_inner(&mut self, t: usize, epoch: u64) -> Result<()> {
+        let scale = self.lr_scale(epoch);
+        let MappoPretrainState { theta, inner, .. } = &mut *self.st;
+        let l = &mut inner[t].learner;
+        l.params_mut().copy_from_slice(theta.params());
+        if self.spec.pretrain.optimizer == OptimizerMode::Fresh {
+            l.reset_optimizer();
+        }
+        l.set_lr_scale(scale);
+        Ok(())
+    }
+
+    fn inner_loops(&mut self, chosen: &[usize]) -> Vec<Iterations<'_>> {
+        let iterations = self.spec.inner.iterations;
+        self.st
+            .inner
+            .iter_mut()
+            .zip(self.st.worlds.iter_mut())
+            .enumerate()
+            .filter(|(t, _)| chosen.contains(t))
+            .map(|(_, (one, worlds))| Iterations { one, worlds, iterations })
+            .collect()
+    }
+
+    fn meta_step(&mut self, chosen: &[usize], eps: f64, form: Form) {
+        let MappoPretrainState { theta, inner, .. } = &mut *self.st;
+        let phis: Vec<&[f32]> = chosen.iter().map(|&t| inner[t].learner.params()).collect();
+        meta_step(theta.params_mut(), &phis, eps, form);
+    }
+
+    fn theta(&self) -> &[f32] {
+        self.st.theta.params()
+    }
+    fn weight_name(&self, k: usize) -> String {
+        chrono_meta::learner::weight_name(self.st.theta.layout(), k)
+    }
 }
 
 /// `k` PPO iterations of `one` on `w`; the env steps they took.
@@ -151,43 +213,10 @@ fn iterate(one: &mut InnerLearner, w: &mut TaskWorlds, k: u64) -> Result<u64> {
     Ok(steps)
 }
 
-/// META's inner loops: `k` iterations of the learner of each chosen task on its worlds, on up
-/// to `threads` threads (0: one per chosen task). Each loop has its own learner, worlds and
-/// streams, so the result is the same for any thread count.
-fn inner_loops(
-    inner: &mut [InnerLearner],
-    worlds: &mut [TaskWorlds],
-    chosen: &[usize],
-    k: u64,
-    threads: usize,
-) -> Result<u64> {
-    let mut work: Vec<(&mut InnerLearner, &mut TaskWorlds)> = inner
-        .iter_mut()
-        .zip(worlds.iter_mut())
-        .enumerate()
-        .filter(|(t, _)| chosen.contains(t))
-        .map(|(_, pair)| pair)
-        .collect();
-    let threads = if threads == 0 { work.len() } else { threads.min(work.len()) };
-    let run = |group: &mut [(&mut InnerLearner, &mut TaskWorlds)]| -> Result<u64> {
-        group.iter_mut().try_fold(0, |n, (one, w)| Ok(n + iterate(one, w, k)?))
-    };
-    if threads <= 1 {
-        return run(&mut work);
-    }
-    let per = work.len().div_ceil(threads);
-    std::thread::scope(|scope| {
-        let handles: Vec<_> = work.chunks_mut(per).map(|group| scope.spawn(move || run(group))).collect();
-        handles.into_iter().try_fold(0, |n, h| -> Result<u64> {
-            Ok(n + h.join().map_err(|_| fault!("an inner loop's thread panicked"))??)
-        })
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use chrono_env::EnvConfig;
+    use chrono_env::{EnvConfig, Flow};
     use chrono_mappo::MappoConfig;
     use chrono_meta::{stream, EpsSchedule, Form, Stream};
 

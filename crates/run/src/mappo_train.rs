@@ -11,22 +11,17 @@
 //! budget is counted the same way (`[mappo-finetune]`), not in MADDPG's episodes of one world:
 //! one iteration at the preset's 256 worlds plays 256 episodes, 6,400 env steps.
 
-use std::time::Instant;
-
-use chrono_env::{EnvConfig, Flow, Task};
-use chrono_meta::{EvalConfig, EvalRow};
+use chrono_env::{EnvConfig, Task};
+use chrono_meta::{run_units, EvalConfig, EvalRow, UnitLearner, Units};
 
 use crate::config::MappoBudget;
-use crate::driver::{report_unit, Units};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::mappo_state::MappoState;
 
 /// Continue `st` (fresh from [`MappoState::new`], or loaded) until `budget.iterations` are done
-/// or the reporter says stop, evaluating on `task`'s episodes of `eval`. A fresh state reports
-/// a row before training; a resumed one continues after its last unit, so the rows it reports
-/// are exactly those an uninterrupted run would have reported from there. After every
-/// iteration the reporter gets [`Units::progress`], the row (every `eval_every` iterations and
-/// at the end) and then [`Units::checkpoint`] with the state.
+/// or the reporter says stop, evaluating on `task`'s episodes of `eval`: chrono-meta's
+/// [`run_units`] (the protocol every learner trains and fine-tunes with) with a PPO iteration
+/// as the unit.
 pub fn train_from(
     st: &mut MappoState,
     env: &EnvConfig,
@@ -35,36 +30,64 @@ pub fn train_from(
     eval: &EvalConfig,
     rep: &mut dyn Units<MappoState>,
 ) -> Result<EvalRow> {
-    let start = Instant::now();
-    let wall0 = st.wall_s;
-    let row = |st: &MappoState| -> Result<EvalRow> {
-        let mut actor = st.learner.actor(true)?;
-        let returns = chrono_mappo::evaluate_batched(env, task, eval.episodes, eval.seed, &mut actor)?;
-        Ok(EvalRow {
-            episodes: st.done,
-            env_steps: st.env_steps,
-            updates: st.learner.updates() - st.base_updates,
-            wall_s: wall0 + start.elapsed().as_secs_f64(),
-            eval: chrono_meta::stats::try_summarize(&returns)?,
-        })
-    };
-    let mut last = row(st)?;
-    // Resumed: the row of this unit is already out; it is only the return value.
-    let mut flow = if st.done > 0 { Flow::Continue } else { rep.row(&last)? };
-    while flow == Flow::Continue && st.done < budget.iterations {
-        let scale = st.learner.config().lr_scale(st.done, budget.iterations);
+    run_units(&mut Iterations { st, env, task, budget, eval }, budget.iterations, budget.eval_every, rep)
+}
+
+/// MAPPO's side of single-task training: a unit is one PPO iteration, with the learning rates
+/// annealed over the run's iterations and the actor held for the first `value-warmup`.
+struct Iterations<'a> {
+    st: &'a mut MappoState,
+    env: &'a EnvConfig,
+    task: Task,
+    budget: &'a MappoBudget,
+    eval: &'a EvalConfig,
+}
+
+impl UnitLearner for Iterations<'_> {
+    type Error = Error;
+    type State = MappoState;
+
+    fn done(&self) -> u64 {
+        self.st.done
+    }
+    fn env_steps(&self) -> u64 {
+        self.st.env_steps
+    }
+    fn wall_s(&self) -> f64 {
+        self.st.wall_s
+    }
+    fn set_wall_s(&mut self, secs: f64) {
+        self.st.wall_s = secs;
+    }
+    fn state(&self) -> &MappoState {
+        self.st
+    }
+
+    fn unit(&mut self, units: u64) -> Result<()> {
+        let st = &mut *self.st;
+        let scale = st.learner.config().lr_scale(st.done, units);
         st.learner.set_lr_scale(scale);
-        st.learner.set_actor_updates(st.done >= budget.value_warmup);
+        st.learner.set_actor_updates(st.done >= self.budget.value_warmup);
         let MappoState { learner, env: worlds, rollout, policy, minibatch, .. } = st;
         let s = learner.iterate(worlds, rollout, policy, minibatch)?;
         st.env_steps += s.env_steps;
         st.done += 1;
-        let every = (budget.eval_every, budget.iterations);
-        flow = report_unit(rep, (st.done, st.env_steps), every, &mut last, || row(st))?;
-        st.wall_s = wall0 + start.elapsed().as_secs_f64();
-        rep.checkpoint(st)?;
+        Ok(())
     }
-    Ok(last)
+
+    fn row(&mut self, wall_s: f64) -> Result<EvalRow> {
+        let st = &*self.st;
+        let mut actor = st.learner.actor(true)?;
+        let returns =
+            chrono_mappo::evaluate_batched(self.env, self.task, self.eval.episodes, self.eval.seed, &mut actor)?;
+        Ok(EvalRow {
+            episodes: st.done,
+            env_steps: st.env_steps,
+            updates: st.learner.updates() - st.base_updates,
+            wall_s,
+            eval: chrono_meta::stats::try_summarize(&returns)?,
+        })
+    }
 }
 
 #[cfg(test)]

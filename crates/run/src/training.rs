@@ -13,7 +13,7 @@ use chrono_meta::{stream, EvalRow, Learner, Method, Stream, TrainState};
 use crate::config::{Kind, LearnerKind, Resolved};
 use crate::csv_log::CsvLog;
 use crate::dir::{self, RunKind, TRAIN_CSV};
-use crate::driver::{self, Ending, Job, MetaReporter, Protocol, Unit, Units};
+use crate::driver::{self, Ending, Job, Protocol, Unit, Units};
 use crate::error::{Context, Error, Result};
 use crate::mappo_pretrain::PretrainSpec;
 use crate::mappo_pretrain_state::{MappoPretrainManifest, MappoPretrainState};
@@ -97,7 +97,7 @@ impl Parts {
         let method = Self::method(r);
         Box::new(move |st: &mut TrainState, rep: &mut dyn Units<TrainState>| -> Result<EvalRow> {
             let mut env = self.env.clone();
-            let (tasks, eval, rep) = (&self.tasks, &r.cfg.eval, &mut MetaReporter(rep));
+            let (tasks, eval) = (&self.tasks, &r.cfg.eval);
             Ok(match r.cfg.run.kind {
                 Kind::Maddpg => chrono_meta::train_from(st, &mut env, tasks, tasks, &r.cfg.train, eval, rep)?,
                 Kind::Dr | Kind::Meta => {
