@@ -2,7 +2,7 @@
 //! `--goal-direction`), the planner's budget (`--planner-*`) and `--policy`, each parsed into
 //! its typed value.
 use anyhow::Result;
-use chrono_env::{Env, EnvConfig, OrderContext, PlannerConfig, ScenarioParams, Task};
+use chrono_env::{Env, OrderContext, PlannerConfig, ScenarioParams, Task, WorldSpec};
 use chrono_run::policies::{PlannerChoice, PolicyName};
 
 use crate::usage::{arg_error, RangeError, Usage};
@@ -33,20 +33,18 @@ fn parse_context(s: &str) -> Result<OrderContext, String> {
 impl WorldArgs {
     /// The world with these flags on `task`, naming the flag at fault.
     pub fn env(&self, task: usize) -> Result<Env> {
-        chrono_env::task::check_agents("agents", self.agents).map_err(|e| arg_error("agents", e))?;
-        let t = Task::from_index(self.agents, task).map_err(|e| arg_error("task", e))?;
-        let sp = ScenarioParams {
+        let scenario = ScenarioParams {
             n_agents: self.agents,
             beta: self.beta,
             context: self.context,
             goal_direction: self.goal_direction,
             ..Default::default()
         };
-        sp.validate().map_err(|e| {
+        let (cfg, task) = WorldSpec { scenario, task }.resolve().map_err(|e| {
             let name = e.parts().map_or(String::new(), |(key, _, _)| key.to_string());
             arg_error(&name, e)
         })?;
-        EnvConfig { scenario: sp, ..Default::default() }.init(t).map_err(|e| Usage(e.to_string()).into())
+        cfg.init(task).map_err(|e| Usage(e.to_string()).into())
     }
 }
 

@@ -18,6 +18,7 @@ pub mod scenario;
 pub mod scripted;
 pub mod state;
 pub mod task;
+pub mod world_spec;
 
 pub use batch::BatchEnv;
 pub use batch_rollout::{BatchObserver, BatchPolicy, BatchRollout, BatchStats, BatchStep, PerWorld};
@@ -34,3 +35,4 @@ pub use scenario::{obs_dim, ScenarioParams};
 pub use scripted::ScriptedPolicy;
 pub use state::WorldState;
 pub use task::{task_count, Split, Task};
+pub use world_spec::WorldSpec;

@@ -1,6 +1,6 @@
 //! Python arguments to chrono values: the scenario, seeds, and numpy arrays of actions and
 //! observations, each refused with a `ValueError` that names the argument.
-use chrono_env::{EnvConfig, EnvError, OrderContext, ScenarioParams, Task};
+use chrono_env::{EnvConfig, EnvError, OrderContext, ScenarioParams, Task, WorldSpec};
 use numpy::{
     Element, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods,
 };
@@ -36,17 +36,17 @@ impl EnvArgs<'_> {
     /// Validate, then the world's config and task; errors name the Python argument.
     pub fn config(&self) -> PyResult<(EnvConfig, Task)> {
         let n_agents = count("n_agents", self.n_agents)?;
-        chrono_env::task::check_agents("n_agents", n_agents).map_err(env_error)?;
-        let task = Task::from_index(n_agents, count("task", self.task)?).map_err(env_error)?;
+        let task = count("task", self.task)?;
         let context = OrderContext::parse(self.context).map_err(env_error)?;
         let max_cycles = count("max_cycles", self.max_cycles)?;
-        if max_cycles == 0 {
-            return Err(value_error("max_cycles = 0: must be at least 1"));
-        }
         let scenario =
             ScenarioParams { n_agents, beta: self.beta, context, episode_len: max_cycles, ..Default::default() };
-        scenario.validate().map_err(env_error)?;
-        Ok((EnvConfig { scenario, ..Default::default() }, task))
+        let spelled = |key: &str| match key {
+            "agents" => "n_agents".to_string(),
+            "episode-len" => "max_cycles".to_string(),
+            other => other.to_string(),
+        };
+        WorldSpec { scenario, task }.resolve().map_err(|e| env_error(e.renamed(spelled)))
     }
 }
 

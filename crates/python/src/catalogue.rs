@@ -56,12 +56,9 @@ impl ScriptedController {
     #[new]
     #[pyo3(signature = (task, n_agents=3, beta=1.0, context="none", reads_context=false))]
     fn new(task: i64, n_agents: i64, beta: f64, context: &str, reads_context: bool) -> PyResult<Self> {
-        let n_agents = args::count("n_agents", n_agents)?;
-        chrono_env::task::check_agents("n_agents", n_agents).map_err(env_error)?;
-        let t = Task::from_index(n_agents, args::count("task", task)?).map_err(env_error)?;
-        let context = OrderContext::parse(context).map_err(env_error)?;
-        let scenario = ScenarioParams { n_agents, beta, context, ..Default::default() };
-        scenario.validate().map_err(env_error)?;
+        let max_cycles = chrono_env::scenario::EPISODE_LEN as i64;
+        let (cfg, t) = args::EnvArgs { task, n_agents, beta, context, max_cycles }.config()?;
+        let (scenario, n_agents) = (cfg.scenario, cfg.scenario.n_agents);
         let policy = if reads_context {
             ScriptedPolicy::order_free(t, &scenario).map_err(env_error)?
         } else {

@@ -19,7 +19,7 @@ use resolution::{foreign_sections, resolve};
 pub use schema::*;
 pub use suggestions::explain;
 
-use chrono_env::{EnvConfig, OrderContext, PlannerConfig, ScenarioParams, Split, Task};
+use chrono_env::{EnvConfig, OrderContext, PlannerConfig, ScenarioParams, Split, Task, WorldSpec};
 use chrono_maddpg::MaddpgConfig;
 use chrono_mappo::MappoConfig;
 use chrono_meta::{EvalConfig, FinetuneConfig, PretrainConfig, Schedule, TrainConfig};

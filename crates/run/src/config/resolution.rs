@@ -167,6 +167,7 @@ pub(super) fn resolve(cfg: Config) -> Result<Resolved, Bad> {
         context,
         goal_direction: e.goal_direction,
     };
+    // The team size first: the default split depends on it.
     sp.validate().map_err(|er| Bad::from_env("env", er))?;
     let n = e.agents;
     let default = Split::default_for(n);
@@ -176,7 +177,8 @@ pub(super) fn resolve(cfg: Config) -> Result<Resolved, Bad> {
     };
     split.validate(n).map_err(|er| Bad::from_env("tasks", er))?;
     let task_idx = cfg.tasks.task.unwrap_or(*split.test.first().unwrap_or(&0));
-    let task = Task::from_index(n, task_idx).map_err(|er| Bad::from_env("tasks", er))?;
+    // The scenario is checked above, so what is left to fault is the task.
+    let (env, task) = WorldSpec { scenario: sp, task: task_idx }.resolve().map_err(|er| Bad::from_env("tasks", er))?;
     cfg.maddpg.validate().map_err(Bad::from_maddpg)?;
     let prior = cfg.maddpg.actor_prior;
     if matches!(prior, chrono_maddpg::ActorPrior::Scripted | chrono_maddpg::ActorPrior::ScriptedExact)
@@ -204,7 +206,7 @@ pub(super) fn resolve(cfg: Config) -> Result<Resolved, Bad> {
     }
     let planner = cfg.planner.config();
     planner.validate().map_err(|er| Bad::from_env("planner", er))?;
-    Ok(Resolved { env: EnvConfig { scenario: sp, ..Default::default() }, split, task, planner, cfg })
+    Ok(Resolved { env, split, task, planner, cfg })
 }
 
 /// What a MAPPO run needs beyond `[mappo]`'s own ranges: rollouts of whole episodes (so that every iteration, and so every saved state, begins at an
