@@ -11,26 +11,26 @@ use crate::lock::RunLock;
 /// Default parent of run directories.
 pub const RUNS: &str = "runs";
 /// The run's resolved config (every default filled in), written before anything else.
-pub const CONFIG: &str = "config.toml";
+pub(crate) const CONFIG: &str = "config.toml";
 /// The command line, the chrono version and the git commit that made the run.
-pub const COMMAND: &str = "command.txt";
+pub(crate) const COMMAND: &str = "command.txt";
 /// The reference policies' returns on a run's evaluation episodes, beside its CSV.
-pub const REFERENCES: &str = "references.csv";
+pub(crate) const REFERENCES: &str = "references.csv";
 /// The learning curve of a training or pre-training run.
 pub const TRAIN_CSV: &str = "train.csv";
 /// The final checkpoint: written last, so its presence means the run is finished.
-pub const CHECKPOINT: &str = "checkpoint.safetensors";
+pub(crate) const CHECKPOINT: &str = "checkpoint.safetensors";
 /// The folder of the saved training states (`--resume`), removed when the run finishes.
-pub const STATES: &str = "state";
+pub(crate) const STATES: &str = "state";
 
 /// The learning curve of a fine-tuning run on `task`.
-pub fn finetune_csv(task: usize) -> String {
+pub(crate) fn finetune_csv(task: usize) -> String {
     format!("eval-task{task}.csv")
 }
 
 /// What a run directory holds, told by its learning curve's file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum RunKind {
+pub(crate) enum RunKind {
     /// `chrono train`: `train.csv`.
     Training,
     /// `chrono eval --task T`: `eval-task<T>.csv`.
@@ -55,7 +55,7 @@ impl RunKind {
 }
 
 /// `YYYYmmddTHHMMSSZ` for a UNIX time (civil-from-days, H. Hinnant's algorithm).
-pub fn utc_stamp(secs: u64) -> String {
+pub(crate) fn utc_stamp(secs: u64) -> String {
     let days = (secs / 86_400) as i64;
     let rem = secs % 86_400;
     let z = days + 719_468;
@@ -82,7 +82,7 @@ pub fn fresh_seed() -> u64 {
 }
 
 /// The key of `command.txt` that records the digest of the config the run started from.
-pub const CONFIG_DIGEST: &str = "config-digest";
+pub(crate) const CONFIG_DIGEST: &str = "config-digest";
 
 /// The files a run writes into its own directory that are not named by its task: each must be
 /// nothing yet or a regular file of the run's own, never a link or a special file.
@@ -92,7 +92,7 @@ const RUN_FILES: [&str; 5] = [COMMAND, CONFIG, REFERENCES, TRAIN_CSV, CHECKPOINT
 /// held for the whole run: every saved state pins these, never what `config.toml` holds later),
 /// and its lock ([`RunLock`]) for as long as the value lives.
 #[derive(Debug)]
-pub struct RunDir {
+pub(crate) struct RunDir {
     path: PathBuf,
     pin: Vec<u8>,
     lock: RunLock,
@@ -183,7 +183,7 @@ fn default_dir(name: &str, seed: u64) -> PathBuf {
 /// is made under it, so of two commands racing for one directory exactly one writes and the
 /// other changes nothing. Writes `config.toml` and `command.txt` (with the config's digest)
 /// into it; the returned [`RunDir`] holds the config as the run's pin.
-pub fn create(out: Option<&Path>, name: &str, seed: u64, config_toml: &str) -> Result<RunDir> {
+pub(crate) fn create(out: Option<&Path>, name: &str, seed: u64, config_toml: &str) -> Result<RunDir> {
     let (dir, created) = match out {
         Some(d) => (d.to_path_buf(), !d.exists()),
         None => (default_dir(name, seed), true),
@@ -212,7 +212,7 @@ pub fn create(out: Option<&Path>, name: &str, seed: u64, config_toml: &str) -> R
 /// Claim the run in `dir` to continue it (`--resume DIR`): its lock, before anything is read
 /// or written, then the temp files a killed writer left (the lock says no writer is left).
 /// The caller then reads the run's pin once ([`crate::state::pinned_config`]).
-pub fn claim(dir: &Path) -> Result<RunLock> {
+pub(crate) fn claim(dir: &Path) -> Result<RunLock> {
     if !dir.is_dir() {
         return Err(Usage(format!("--resume {}: no such directory", dir.display())).into());
     }

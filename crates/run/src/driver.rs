@@ -62,7 +62,7 @@ impl Unit {
 }
 
 /// The CSV row of one evaluation, in the schema `chrono report` reads ([`chrono_report::curves::Row`]).
-pub fn curve_row(r: &EvalRow) -> chrono_report::curves::Row {
+pub(crate) fn curve_row(r: &EvalRow) -> chrono_report::curves::Row {
     chrono_report::curves::Row {
         x: r.episodes,
         env_steps: r.env_steps,
@@ -76,10 +76,10 @@ pub fn curve_row(r: &EvalRow) -> chrono_report::curves::Row {
 }
 
 /// The protocol a run drives: continue `state` to the end, reporting to the reporter.
-pub type Protocol<'a, S> = dyn Fn(&mut S, &mut dyn Units<S>) -> Result<EvalRow> + 'a;
+pub(crate) type Protocol<'a, S> = dyn Fn(&mut S, &mut dyn Units<S>) -> Result<EvalRow> + 'a;
 
 /// One run to drive: what it is, how long, how often it saves, and its protocol.
-pub struct Job<'a, S: Saved> {
+pub(crate) struct Job<'a, S: Saved> {
     /// The run directory (held by the caller's lock).
     pub dir: &'a Path,
     /// The config the run started from ([`crate::dir::RunDir::pin`]), pinned in every state.
@@ -133,7 +133,12 @@ pub enum Ending {
 
 /// Drive `job` from `state` (a fresh one, or the one saved in `saved` that a resumed run
 /// loaded), writing rows to `csv`.
-pub fn run<S: Saved>(job: &Job<'_, S>, mut state: S, csv: CsvLog, saved: Option<(u64, PathBuf)>) -> Result<Ending> {
+pub(crate) fn run<S: Saved>(
+    job: &Job<'_, S>,
+    mut state: S,
+    csv: CsvLog,
+    saved: Option<(u64, PathBuf)>,
+) -> Result<Ending> {
     let start = Instant::now();
     let mut rep = RunReporter {
         csv,
@@ -169,7 +174,7 @@ pub fn run<S: Saved>(job: &Job<'_, S>, mut state: S, csv: CsvLog, saved: Option<
 }
 
 /// A progress bar on stderr over `total` units.
-pub fn bar(total: u64, what: &str) -> indicatif::ProgressBar {
+pub(crate) fn bar(total: u64, what: &str) -> indicatif::ProgressBar {
     use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
     let pb = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
     let style = ProgressStyle::with_template(&format!(

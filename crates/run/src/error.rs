@@ -155,7 +155,7 @@ pub fn write_owned(path: &std::path::Path, bytes: &[u8], what: &str) -> Result<(
 
 /// Check, before the first byte of a run is written, that `path` in a directory chrono owns
 /// can be written as its own file (nothing there, or a regular file that is not a link).
-pub fn check_owned(path: &std::path::Path, what: &str) -> Result<()> {
+pub(crate) fn check_owned(path: &std::path::Path, what: &str) -> Result<()> {
     chrono_files::classify_owned(path).map(|_| ()).map_err(|e| output_error(what, e))
 }
 
@@ -163,7 +163,7 @@ pub fn check_owned(path: &std::path::Path, what: &str) -> Result<()> {
 /// wrong, corrupt or non-finite file is theirs to replace (a usage error); a failed read is I/O.
 /// The library's message already names the file ("checkpoint PATH: ..."): the flag replaces
 /// the word instead of repeating the path.
-pub fn checkpoint_error(flag: &str, e: chrono_maddpg::Error) -> Error {
+pub(crate) fn checkpoint_error(flag: &str, e: chrono_maddpg::Error) -> Error {
     let msg = e.to_string();
     let msg = match msg.strip_prefix("checkpoint ") {
         Some(rest) => format!("{flag} {rest}"),

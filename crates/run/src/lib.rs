@@ -1,35 +1,34 @@
-//! chrono-run: the lifecycle of a run. A run directory ([`dir`]) claimed by its lock
-//! ([`lock`]), its resolved config ([`config`]), its learning curve ([`csv_log`], in the schema
-//! `chrono report` reads), its reference runs ([`references`]) and the policies they name
-//! ([`policies`]), its saved states ([`state`]), and the one driver ([`driver`]) that runs a
-//! protocol to its end, to a signal ([`signals`]) or to a numeric fault, for training
-//! ([`training`]) and fine-tuning ([`finetuning`]) alike, with either learner (MADDPG through
-//! chrono-meta's protocols, MAPPO through [`mappo_train`] and [`mappo_state`], its META / DR pre-training through
-//! [`mappo_pretrain`] and [`mappo_pretrain_state`]; [`checkpoints`]
-//! tells their files apart); and above runs, the experiment ([`plan`]: the protocol's runs,
-//! shards of a cluster array) and its child processes ([`children`]). The binary keeps clap, loading the config and exit codes.
-pub mod checkpoints;
-pub mod children;
+//! chrono-run: the lifecycle of a run. A run directory ([`dir`]) claimed by its lock, its
+//! resolved config ([`config`]), its learning curve (in the schema `chrono report` reads), its
+//! reference runs and the policies they name ([`policies`]), its saved states, and the one
+//! driver ([`driver`]) that runs a protocol to its end, to a signal ([`signals`]) or to a
+//! numeric fault, for training ([`training`]) and fine-tuning ([`finetuning`]) alike, with
+//! either learner (MADDPG and MAPPO through chrono-meta's protocols); and above runs, the
+//! experiment ([`plan`]: the protocol's runs, shards of a cluster array; [`experiment`]: its
+//! child processes). The binary keeps clap, loading the config and exit codes. Only what the
+//! binary calls is public; the modules of a run's files, states and learners are the crate's.
+mod checkpoints;
+mod children;
 pub mod config;
-pub mod csv_log;
-pub mod digest;
+mod csv_log;
+mod digest;
 pub mod dir;
 pub mod driver;
 pub mod error;
 pub mod experiment;
 pub mod finetuning;
-pub mod lock;
-pub mod mappo_pretrain;
-pub mod mappo_pretrain_state;
-pub mod mappo_state;
-pub mod mappo_train;
+mod lock;
+mod mappo_pretrain;
+mod mappo_pretrain_state;
+mod mappo_state;
+mod mappo_train;
 pub mod orders;
 pub mod plan;
 pub mod policies;
-pub mod references;
+mod references;
 pub mod report;
 pub mod signals;
-pub mod state;
+mod state;
 pub mod trace;
 pub mod training;
 

@@ -85,7 +85,7 @@ pub fn load(path: &Path) -> Result<ExperimentConfig> {
 }
 
 /// The methods that pre-train, and the name of their config in `OUT/configs/`.
-pub const METHODS: [&str; 2] = ["meta", "dr"];
+pub(crate) const METHODS: [&str; 2] = ["meta", "dr"];
 
 /// A config one kind of the plan's runs reads, resolved when the experiment plans and written
 /// whole (every key, defaults filled in) to `OUT/configs/<file>`: the runs start from these
@@ -100,7 +100,7 @@ pub struct RunConfig {
 }
 
 /// `OUT/configs/<file>`.
-pub fn config_path(out: &Path, file: &str) -> PathBuf {
+pub(crate) fn config_path(out: &Path, file: &str) -> PathBuf {
     out.join("configs").join(file)
 }
 
@@ -299,7 +299,7 @@ pub fn plan(c: &ExperimentConfig, out: &Path, pretrained: Option<&Path>) -> Vec<
 
 /// The task ids of a Slurm array spec, as given to `sbatch --array`: comma-separated ids and
 /// ranges `a-b` with an optional step `a-b:s`, and an optional `%N` limit (ignored), sorted.
-pub fn array_ids(spec: &str) -> Result<Vec<u64>> {
+pub(crate) fn array_ids(spec: &str) -> Result<Vec<u64>> {
     let bad = |why: &str| Usage(format!("--array {spec}: {why} (e.g. 0-6:2, 0,3 or 1-3,8%2)"));
     let body = spec.split('%').next().unwrap_or("").trim();
     let num = |t: &str| t.trim().parse::<u64>().map_err(|_| bad(&format!("`{t}` is not a task id")));

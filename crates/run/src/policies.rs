@@ -28,9 +28,6 @@ pub enum PolicyName {
     Checkpoint(PathBuf),
 }
 
-/// The names [`PolicyName::from_str`] takes besides a checkpoint path.
-pub const NAMES: [&str; 5] = ["zero", "random", "scripted", "scripted-inferred", "planner"];
-
 impl FromStr for PolicyName {
     type Err = std::convert::Infallible;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
@@ -170,7 +167,8 @@ mod tests {
 
     #[test]
     fn names_parse_and_print_back() {
-        for name in NAMES {
+        // The names `PolicyName::from_str` takes besides a checkpoint path.
+        for name in ["zero", "random", "scripted", "scripted-inferred", "planner"] {
             assert_eq!(name.parse::<PolicyName>().unwrap().name(), name);
         }
         let env = chrono_env::EnvConfig::default().init(chrono_env::Task::from_index(3, 4).unwrap()).unwrap();

@@ -16,7 +16,7 @@ use crate::signals;
 const MISSING_SHOWN: usize = 8;
 
 /// The tables of an experiment (Markdown).
-pub const TABLES: &str = "tables.md";
+pub(crate) const TABLES: &str = "tables.md";
 
 /// The curves `file` of the finished runs (their checkpoint exists) in `dir/<method>/[task<T>/]`,
 /// in seed order; `root` is the experiment directory, for messages.

@@ -27,7 +27,7 @@ static SECOND_EXITS: AtomicBool = AtomicBool::new(true);
 /// run sees it twice within milliseconds, and must take the second as the same request (save,
 /// then exit), not as "exit now". The experiment itself still exits at once on a second signal,
 /// and its runs then get SIGTERM from the kernel (`PR_SET_PDEATHSIG`) and save as well.
-pub const UNDER_EXPERIMENT: &str = "CHRONO_UNDER_EXPERIMENT";
+pub(crate) const UNDER_EXPERIMENT: &str = "CHRONO_UNDER_EXPERIMENT";
 
 /// SIGINT's number (POSIX).
 pub const SIGINT: i32 = 2;

@@ -6,7 +6,7 @@ use std::io::Write;
 use chrono_env::{Env, Flow, Observer, Transition};
 
 /// The trace's header.
-pub const HEADER: &str = "episode,step,entity,x,y,vx,vy,ax,ay,reward";
+pub(crate) const HEADER: &str = "episode,step,entity,x,y,vx,vy,ax,ay,reward";
 
 /// Writes the trace rows `episode,step,entity,x,y,vx,vy,ax,ay,reward`.
 pub struct Trace<W: Write> {

@@ -17,7 +17,7 @@ use overrides::{apply_set, set_key};
 pub use resolution::Resolved;
 use resolution::{foreign_sections, resolve};
 pub use schema::*;
-pub use suggestions::explain;
+pub(crate) use suggestions::explain;
 
 use chrono_env::{EnvConfig, OrderContext, PlannerConfig, ScenarioParams, Split, Task, WorldSpec};
 use chrono_maddpg::MaddpgConfig;
@@ -84,7 +84,7 @@ pub enum ConfigError {
 
 /// The largest config chrono reads (bytes): every preset is under 8 KiB; a file this large is
 /// a mistake (a data set named as the config) and is refused unread.
-pub const CONFIG_LIMIT: u64 = 1 << 20;
+pub(crate) const CONFIG_LIMIT: u64 = 1 << 20;
 
 /// Read the config file `path`, apply `sets` (`--set KEY=VALUE`) and `flags`, validate.
 pub fn load(path: &Path, sets: &[String], flags: &[Flag]) -> Result<Resolved, ConfigError> {

@@ -25,7 +25,7 @@ pub(super) fn nearest<'a>(bad: &str, candidates: impl Iterator<Item = &'a str>) 
 
 /// One line, with a "did you mean" for a misspelled key or value, and a section named as a
 /// table rather than by its Rust type.
-pub fn explain(message: &str) -> String {
+pub(crate) fn explain(message: &str) -> String {
     let msg = message.trim().replace('\n', " ");
     // serde: "invalid type: integer `3`, expected struct EnvSection"
     if let Some((head, ty)) = msg.split_once(", expected struct ") {
