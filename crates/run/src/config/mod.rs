@@ -128,16 +128,17 @@ pub fn parse(name: &str, text: &str, sets: &[String], flags: &[Flag]) -> Result<
     foreign_sections(name, text, &file_table, &table, sets, cfg.run.learner)?;
     for f in flags {
         let learner = cfg.run.learner;
-        let foreign = learner.other().sections();
-        let of_other = |k: &&str| k.split('.').next().is_some_and(|s| foreign.contains(&s));
+        let of_other = |k: &&str| k.split('.').next().is_some_and(|s| learner.is_foreign(s));
         if !f.keys.is_empty() && f.keys.iter().all(of_other) {
+            let section = f.keys[0].split('.').next().unwrap_or_default();
+            let owner = LearnerKind::owner_of(section).map_or("other", |l| l.name());
             return Err(ConfigError::Override {
                 origin: f.origin.clone(),
                 key: f.keys[0].to_string(),
                 why: format!(
                     "sets {}, a key of the {} learner; run.learner is \"{}\" (its budget: {})",
                     f.keys.join(", "),
-                    learner.other().name(),
+                    owner,
                     learner.name(),
                     learner.sections().iter().map(|s| format!("[{s}]")).collect::<Vec<_>>().join(", ")
                 ),

@@ -30,7 +30,6 @@ pub(super) fn foreign_sections(
     sets: &[String],
     learner: LearnerKind,
 ) -> Result<(), ConfigError> {
-    let other = learner.other();
     let line_of_section = |section: &str| {
         text.lines().position(|l| {
             let l = l.trim_start();
@@ -46,20 +45,25 @@ pub(super) fn foreign_sections(
         })
     };
     // The file's first such section (by line), else the first `--set` that wrote one.
-    let in_file = other.sections().iter().filter(|s| file.contains_key(**s)).min_by_key(|s| line_of_section(s));
+    let in_file = file.keys().filter(|s| learner.is_foreign(s)).min_by_key(|s| line_of_section(s));
     let (section, origin) = match in_file {
-        Some(s) => (*s, line_of_section(s).map(|l| format!("{name}:{}", l + 1)).unwrap_or_else(|| name.to_string())),
+        Some(s) => {
+            (s.clone(), line_of_section(s).map(|l| format!("{name}:{}", l + 1)).unwrap_or_else(|| name.to_string()))
+        }
         None => {
             let set = sets.iter().find_map(|set| {
                 let key = set_key(set);
                 let first = key.split('.').next().unwrap_or_default().to_string();
-                other.sections().iter().find(|s| **s == first && table.contains_key(**s)).map(|s| (*s, set))
+                (learner.is_foreign(&first) && table.contains_key(&first)).then(|| (first, set))
             });
             match set {
                 Some((s, set)) => (s, format!("--set {set}")),
                 None => return Ok(()),
             }
         }
+    };
+    let Some(other) = LearnerKind::owner_of(&section) else {
+        return Ok(());
     };
     let own = learner.sections().iter().map(|s| format!("[{s}]")).collect::<Vec<_>>().join(", ");
     Err(ConfigError::Schema {

@@ -56,12 +56,17 @@ impl LearnerKind {
         }
     }
 
-    /// The other learner.
-    pub fn other(&self) -> LearnerKind {
-        match self {
-            LearnerKind::Maddpg => LearnerKind::Mappo,
-            LearnerKind::Mappo => LearnerKind::Maddpg,
-        }
+    /// Every learner a config can name.
+    pub const ALL: [LearnerKind; 2] = [LearnerKind::Maddpg, LearnerKind::Mappo];
+
+    /// The learner whose own section `section` is, if any ([`LearnerKind::sections`]).
+    pub fn owner_of(section: &str) -> Option<LearnerKind> {
+        Self::ALL.into_iter().find(|l| l.sections().contains(&section))
+    }
+
+    /// Whether `section` is the own section of a learner other than this one.
+    pub fn is_foreign(&self, section: &str) -> bool {
+        Self::owner_of(section).is_some_and(|l| l != *self)
     }
 
     fn is_maddpg(&self) -> bool {
