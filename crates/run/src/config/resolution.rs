@@ -54,7 +54,7 @@ pub(super) fn foreign_sections(
             let set = sets.iter().find_map(|set| {
                 let key = set_key(set);
                 let first = key.split('.').next().unwrap_or_default().to_string();
-                (learner.is_foreign(&first) && table.contains_key(&first)).then(|| (first, set))
+                (learner.is_foreign(&first) && table.contains_key(&first)).then_some((first, set))
             });
             match set {
                 Some((s, set)) => (s, format!("--set {set}")),
