@@ -47,3 +47,18 @@ fi
     echo "# done $(date -u +%FT%TZ), load: $(cut -d' ' -f1-3 /proc/loadavg)"
 } | tee "$out"
 echo "results in $out"
+# (e) MAPPO beside JaxMARL's IPPO-FF (peers/jaxmarl/), one thread each, 200 iterations of 256
+#     worlds (1.28 M env steps); its own venv, .peers/jax-venv. docs/performance.md has the table.
+jvenv=.peers/jax-venv
+[ -x "$jvenv/bin/pip" ] || python3 -m venv "$jvenv"
+"$jvenv/bin/pip" install -q --disable-pip-version-check -r peers/jaxmarl/requirements.txt
+its=200; [ $quick = 1 ] && its=20
+{
+    echo "## (e) MAPPO vs JaxMARL IPPO-FF, $its iterations x 256 worlds, load: $(cut -d' ' -f1-3 /proc/loadavg)"
+    cargo build -q --release -p chrono-cli
+    /usr/bin/time -f "chrono CPU s: %U user + %S sys, %e wall s" taskset -c 0 nice -n 5 target/release/chrono train \
+        --config configs/mappo.toml --set mappo-train.iterations=$its --set mappo-train.eval-every=$its \
+        --out "$(mktemp -d)/mappo" 2>&1 | tail -2
+    taskset -c 0 nice -n 5 "$jvenv/bin/python" peers/jaxmarl/ippo_ff.py --worlds 256 --iterations $its 2>&1 | grep -E "^RESULT"
+} | tee -a "$out"
+echo "(e) appended to $out"
