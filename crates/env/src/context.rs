@@ -224,6 +224,7 @@ pub struct StepFacts<'a> {
 /// [`obs_dim`]`(n)` features of its `sp.obs_dim()`, feature-major as
 /// [`scenario::observe_worlds`] writes them. Nothing for the paper's observation. Returns the
 /// number of agents whose evidence contradicted every order (0 with the env's own rewards).
+#[inline(always)]
 pub fn extras_worlds(
     sp: &ScenarioParams,
     task: &Task,

@@ -72,7 +72,9 @@ struct Scratch {
 ///
 /// Its step is the batched world's ([`crate::BatchEnv`]), stage for stage: the same functions
 /// of physics.rs, scenario.rs and context.rs over world-major arrays, here with one world (whose
-/// arrays are its [`WorldState`]'s), so the two worlds cannot drift apart.
+/// arrays are its [`WorldState`]'s), so the two worlds cannot drift apart. The stages are
+/// inlined into a step compiled for each team size, where the world and agent counts are
+/// constants: the batch's loops become the straight-line code of one small world.
 #[derive(Debug, Clone)]
 pub struct Env {
     cfg: EnvConfig,
@@ -102,70 +104,93 @@ impl Env {
     /// episode is over (truncation after `episode_len` steps; there is no other ending).
     #[inline]
     pub fn step(&mut self, actions: &[f32]) -> bool {
-        let n = self.state.n;
-        debug_assert_eq!(actions.len(), 2 * n);
+        debug_assert_eq!(actions.len(), 2 * self.state.n);
+        match self.state.n {
+            2 => self.step_team::<2>(actions),
+            3 => self.step_team::<3>(actions),
+            4 => self.step_team::<4>(actions),
+            5 => self.step_team::<5>(actions),
+            6 => self.step_team::<6>(actions),
+            7 => self.step_team::<7>(actions),
+            _ => self.step_team::<MAX_AGENTS>(actions),
+        }
+    }
+
+    /// [`Env::step`] for a team of `N` agents (`N` is the team size, 2..=`MAX_AGENTS` as
+    /// [`ScenarioParams::validate`] checks it): the shared stages with one world and `N` agents
+    /// as constants.
+    #[inline(always)]
+    fn step_team<const N: usize>(&mut self, actions: &[f32]) -> bool {
         let (p, sc, s) = (&self.cfg.world, &mut self.scratch, &mut self.state);
-        for (c, a) in self.clipped[..2 * n].iter_mut().zip(actions) {
+        let actions = &actions[..2 * N];
+        for (c, a) in self.clipped[..2 * N].iter_mut().zip(actions) {
             *c = physics::clip_action(*a);
         }
-        physics::action_forces_worlds(p, 1, &actions[..2 * n], &mut sc.fx[..n], &mut sc.fy[..n]);
+        physics::action_forces_worlds(p, 1, actions, &mut sc.fx[..N], &mut sc.fy[..N]);
         physics::contact_forces_worlds(
             p,
-            n,
+            N,
             1,
-            (&s.px[..n], &s.py[..n]),
-            (&mut sc.fx[..n], &mut sc.fy[..n]),
+            (&s.px[..N], &s.py[..N]),
+            (&mut sc.fx[..N], &mut sc.fy[..N]),
             &mut sc.dist,
         );
         physics::integrate_worlds(
             p,
-            (&mut s.px[..n], &mut s.py[..n]),
-            (&mut s.vx[..n], &mut s.vy[..n]),
-            (&sc.fx[..n], &sc.fy[..n]),
+            (&mut s.px[..N], &mut s.py[..N]),
+            (&mut s.vx[..N], &mut s.vy[..N]),
+            (&sc.fx[..N], &sc.fy[..N]),
         );
-        let w = Positions::of(s);
-        scenario::distances_worlds(&w, &mut sc.dist[..n]);
-        scenario::collisions_worlds(self.thresholds.touch2, &w, &mut sc.hits[..n]);
+        let w = Positions::of_team(s, N);
+        scenario::distances_worlds(&w, &mut sc.dist[..N]);
+        scenario::collisions_worlds(self.thresholds.touch2, &w, &mut sc.hits[..N]);
         scenario::reward_worlds(
-            n,
+            N,
             1,
             &self.task,
             self.cfg.scenario.beta,
-            &sc.dist[..n],
-            &sc.hits[..n],
-            &mut self.rewards,
+            &sc.dist[..N],
+            &sc.hits[..N],
+            &mut self.rewards[..N],
         );
-        self.observe(true);
+        self.observe_team::<N>(true);
         self.t += 1;
         self.t >= self.cfg.scenario.episode_len
     }
 
     /// The observation of the state as it is: the paper's features, then the observation
     /// options' (after a step, `stepped`: the belief first takes the step's evidence; the
-    /// distances and collision counts are the step's).
-    #[inline(always)]
+    /// distances and collision counts are the step's), for the world's team size.
     fn observe(&mut self, stepped: bool) {
-        let n = self.state.n;
+        match self.state.n {
+            2 => self.observe_team::<2>(stepped),
+            3 => self.observe_team::<3>(stepped),
+            4 => self.observe_team::<4>(stepped),
+            5 => self.observe_team::<5>(stepped),
+            6 => self.observe_team::<6>(stepped),
+            7 => self.observe_team::<7>(stepped),
+            _ => self.observe_team::<MAX_AGENTS>(stepped),
+        }
+    }
+
+    /// [`Env::observe`] for a team of `N` agents, the counts constants as in [`Env::step_team`].
+    #[inline(always)]
+    fn observe_team<const N: usize>(&mut self, stepped: bool) {
         let (sc, s) = (&mut self.scratch, &self.state);
-        let w = Positions::of(s);
-        scenario::occupancy_worlds(self.thresholds.occupied2, &w, &mut sc.occ[..n]);
-        scenario::observe_worlds(
-            &w,
-            (&s.vx[..n], &s.vy[..n]),
-            &sc.occ[..n],
-            self.cfg.scenario.obs_dim(),
-            &mut self.obs,
-        );
+        let w = Positions::of_team(s, N);
+        let stride = self.cfg.scenario.obs_dim();
+        let obs = &mut self.obs[..N * stride];
+        scenario::occupancy_worlds(self.thresholds.occupied2, &w, &mut sc.occ[..N]);
+        scenario::observe_worlds(&w, (&s.vx[..N], &s.vy[..N]), &sc.occ[..N], stride, obs);
         let sp = &self.cfg.scenario;
         if sp.context == OrderContext::None && !sp.goal_direction {
             return;
         }
         if !stepped {
-            scenario::distances_worlds(&w, &mut sc.dist[..n]);
+            scenario::distances_worlds(&w, &mut sc.dist[..N]);
         }
-        let facts = StepFacts { w, dist: &sc.dist[..n], hits: &sc.hits[..n], rewards: &self.rewards };
-        let contradicted =
-            extras_worlds(sp, &self.task, &facts, std::slice::from_mut(&mut self.belief), stepped, &mut self.obs);
+        let facts = StepFacts { w, dist: &sc.dist[..N], hits: &sc.hits[..N], rewards: &self.rewards[..N] };
+        let contradicted = extras_worlds(sp, &self.task, &facts, std::slice::from_mut(&mut self.belief), stepped, obs);
         debug_assert_eq!(contradicted, 0, "the env's own rewards contradict every order");
     }
 

@@ -7,11 +7,13 @@
 //!
 //! Each stage is written once, over world-major arrays (agent `i` of world `e` at `i ne + e`):
 //! the batched world calls it with its `ne` worlds, a single world with `ne = 1` (its arrays
-//! are then the agent-major arrays of its [`WorldState`]); inlined with a constant `ne = 1`, the
-//! loops over worlds vanish.
+//! are then the agent-major arrays of its [`WorldState`]). The loops run over rows of `ne`
+//! floats ([`crate::state::row`]), which a batch's loops vectorize; a single world inlines them
+//! with `ne = 1` and its team size as constants ([`crate::Env::step`] is compiled once per team
+//! size), so the loops over worlds vanish and the loops over agents unroll without bounds checks.
 
 use crate::params::{WorldParams, CONTACT_CUTOFF, MAX_AGENTS};
-use crate::state::WorldState;
+use crate::state::{row, row_mut, WorldState};
 
 /// `log(1 + exp(z))` computed as numpy's `logaddexp(0, z)` does (npymath `npy_logaddexp`).
 #[inline]
@@ -56,11 +58,15 @@ pub fn clip_action(a: f32) -> f64 {
 /// the batch does not store them, which at thousands of worlds is memory traffic it does not use.
 #[inline(always)]
 pub fn action_forces_worlds(p: &WorldParams, ne: usize, actions: &[f32], fx: &mut [f64], fy: &mut [f64]) {
-    for (f, a) in fx.iter_mut().zip(actions.chunks_exact(ne).step_by(2).flatten()) {
-        *f = clip_action(*a) * p.sensitivity;
-    }
-    for (f, a) in fy.iter_mut().zip(actions.chunks_exact(ne).skip(1).step_by(2).flatten()) {
-        *f = clip_action(*a) * p.sensitivity;
+    for i in 0..fx.len() / ne {
+        let (ax, ay) = (row(actions, 2 * i, ne), row(actions, 2 * i + 1, ne));
+        let (fx, fy) = (row_mut(fx, i, ne), row_mut(fy, i, ne));
+        for e in 0..ne {
+            fx[e] = clip_action(ax[e]) * p.sensitivity;
+        }
+        for e in 0..ne {
+            fy[e] = clip_action(ay[e]) * p.sensitivity;
+        }
     }
 }
 
@@ -82,13 +88,11 @@ pub fn contact_forces_worlds(
     let d2 = &mut d2[..ne];
     for a in 0..n {
         for b in (a + 1)..n {
-            let (ra, rb) = (a * ne..(a + 1) * ne, b * ne..(b + 1) * ne);
-            for (((d2, (xa, ya)), xb), yb) in
-                d2.iter_mut().zip(px[ra.clone()].iter().zip(&py[ra.clone()])).zip(&px[rb.clone()]).zip(&py[rb.clone()])
-            {
-                let dx = xa - xb;
-                let dy = ya - yb;
-                *d2 = dx * dx + dy * dy;
+            let (xa, ya, xb, yb) = (row(px, a, ne), row(py, a, ne), row(px, b, ne), row(py, b, ne));
+            for e in 0..ne {
+                let dx = xa[e] - xb[e];
+                let dy = ya[e] - yb[e];
+                d2[e] = dx * dx + dy * dy;
             }
             for (e, &d2) in d2.iter().enumerate() {
                 if d2 >= reach2 || d2 == 0.0 {
@@ -117,13 +121,13 @@ pub fn integrate_worlds(
     (fx, fy): (&[f64], &[f64]),
 ) {
     let keep = 1.0 - p.damping;
-    for (((vx, vy), (px, py)), (fx, fy)) in
-        vx.iter_mut().zip(vy.iter_mut()).zip(px.iter_mut().zip(py.iter_mut())).zip(fx.iter().zip(fy.iter()))
-    {
-        *vx = *vx * keep + fx / p.mass * p.dt;
-        *vy = *vy * keep + fy / p.mass * p.dt;
-        *px += *vx * p.dt;
-        *py += *vy * p.dt;
+    let len = vx.len();
+    let (vy, px, py, fx, fy) = (&mut vy[..len], &mut px[..len], &mut py[..len], &fx[..len], &fy[..len]);
+    for k in 0..len {
+        vx[k] = vx[k] * keep + fx[k] / p.mass * p.dt;
+        vy[k] = vy[k] * keep + fy[k] / p.mass * p.dt;
+        px[k] += vx[k] * p.dt;
+        py[k] += vy[k] * p.dt;
     }
 }
 

@@ -5,7 +5,7 @@ use rand::RngCore;
 use crate::error::EnvError;
 use crate::order_context::OrderContext;
 use crate::params::{sqrt_lt_threshold, WorldParams, MAX_AGENTS};
-use crate::state::WorldState;
+use crate::state::{row, row_mut, WorldState};
 use crate::task::{check_agents, Task};
 
 /// Default number of agents (paper section 4.1: "the three agents in our scenario").
@@ -175,14 +175,14 @@ impl<'a> Positions<'a> {
     /// One world's positions.
     #[inline(always)]
     pub fn of(s: &'a WorldState) -> Self {
-        let n = s.n;
-        Positions { n, ne: 1, px: &s.px[..n], py: &s.py[..n], lx: &s.lx[..n], ly: &s.ly[..n] }
+        Self::of_team(s, s.n)
     }
 
-    /// The `ne` positions of agent (or landmark) `i`'s row.
+    /// One world's positions, its team size `n = s.n` given (the single world's step passes it
+    /// as a constant, so that the stages are compiled for its team size).
     #[inline(always)]
-    fn row(&self, i: usize) -> std::ops::Range<usize> {
-        i * self.ne..(i + 1) * self.ne
+    pub fn of_team(s: &'a WorldState, n: usize) -> Self {
+        Positions { n, ne: 1, px: &s.px[..n], py: &s.py[..n], lx: &s.lx[..n], ly: &s.ly[..n] }
     }
 }
 
@@ -210,10 +210,12 @@ pub fn agent_reward(d_i: f64, collisions: f64, d_p: Option<f64>, beta: f64) -> f
 /// Every agent's distance to its own landmark in every world (`d_i` of the reward) into `dist`.
 #[inline(always)]
 pub fn distances_worlds(w: &Positions<'_>, dist: &mut [f64]) {
-    for (((d, px), py), (lx, ly)) in dist.iter_mut().zip(w.px).zip(w.py).zip(w.lx.iter().zip(w.ly)) {
-        let dx = px - lx;
-        let dy = py - ly;
-        *d = (dx * dx + dy * dy).sqrt();
+    let len = dist.len();
+    let (px, py, lx, ly) = (&w.px[..len], &w.py[..len], &w.lx[..len], &w.ly[..len]);
+    for k in 0..len {
+        let dx = px[k] - lx[k];
+        let dy = py[k] - ly[k];
+        dist[k] = (dx * dx + dy * dy).sqrt();
     }
 }
 
@@ -223,24 +225,21 @@ pub fn distances_worlds(w: &Positions<'_>, dist: &mut [f64]) {
 /// inference and the renderer's marks use it.
 #[inline(always)]
 pub fn collisions_worlds(touch2: f64, w: &Positions<'_>, hits: &mut [f64]) {
-    hits.fill(0.0);
-    for a in 0..w.n {
-        for b in (a + 1)..w.n {
-            let (lo, hi) = hits.split_at_mut(b * w.ne);
-            let (ha, hb) = (&mut lo[w.row(a)], &mut hi[..w.ne]);
-            let (ra, rb) = (w.row(a), w.row(b));
-            for ((((ha, hb), (xa, ya)), xb), yb) in ha
-                .iter_mut()
-                .zip(hb.iter_mut())
-                .zip(w.px[ra.clone()].iter().zip(&w.py[ra.clone()]))
-                .zip(&w.px[rb.clone()])
-                .zip(&w.py[rb.clone()])
-            {
-                let dx = xa - xb;
-                let dy = ya - yb;
+    let (n, ne) = (w.n, w.ne);
+    for i in 0..n {
+        row_mut(hits, i, ne).fill(0.0);
+    }
+    for a in 0..n {
+        for b in (a + 1)..n {
+            let (lo, hi) = hits.split_at_mut(b * ne);
+            let (ha, hb) = (row_mut(lo, a, ne), row_mut(hi, 0, ne));
+            let (xa, ya, xb, yb) = (row(w.px, a, ne), row(w.py, a, ne), row(w.px, b, ne), row(w.py, b, ne));
+            for e in 0..ne {
+                let dx = xa[e] - xb[e];
+                let dy = ya[e] - yb[e];
                 let hit = if dx * dx + dy * dy < touch2 { 1.0 } else { 0.0 };
-                *ha += hit;
-                *hb += hit;
+                ha[e] += hit;
+                hb[e] += hit;
             }
         }
     }
@@ -251,18 +250,17 @@ pub fn collisions_worlds(touch2: f64, w: &Positions<'_>, hits: &mut [f64]) {
 #[inline(always)]
 pub fn reward_worlds(n: usize, ne: usize, task: &Task, beta: f64, dist: &[f64], hits: &[f64], rewards: &mut [f64]) {
     for i in 0..n {
-        let row = i * ne..(i + 1) * ne;
-        let (di, hi, rew) = (&dist[row.clone()], &hits[row.clone()], &mut rewards[row]);
+        let (di, hi, rew) = (row(dist, i, ne), row(hits, i, ne), row_mut(rewards, i, ne));
         match task.precedent(i) {
             Some(j) => {
-                let dj = &dist[j * ne..(j + 1) * ne];
-                for (((r, di), hi), dj) in rew.iter_mut().zip(di).zip(hi).zip(dj) {
-                    *r = agent_reward(*di, *hi, Some(*dj), beta);
+                let dj = row(dist, j, ne);
+                for e in 0..ne {
+                    rew[e] = agent_reward(di[e], hi[e], Some(dj[e]), beta);
                 }
             }
             None => {
-                for ((r, di), hi) in rew.iter_mut().zip(di).zip(hi) {
-                    *r = agent_reward(*di, *hi, None, beta);
+                for e in 0..ne {
+                    rew[e] = agent_reward(di[e], hi[e], None, beta);
                 }
             }
         }
@@ -274,12 +272,10 @@ pub fn reward_worlds(n: usize, ne: usize, task: &Task, beta: f64, dist: &[f64], 
 /// within the occupied radius).
 #[inline(always)]
 pub fn occupancy_worlds(r2: f64, w: &Positions<'_>, occ: &mut [f32]) {
-    occ.fill(0.0);
-    for k in 0..w.n {
-        let occ = &mut occ[w.row(k)];
-        let (lx, ly) = (&w.lx[w.row(k)], &w.ly[w.row(k)]);
-        for i in 0..w.n {
-            let (px, py) = (&w.px[w.row(i)], &w.py[w.row(i)]);
+    let ne = w.ne;
+    for ((occ, lx), ly) in occ.chunks_exact_mut(ne).zip(w.lx.chunks_exact(ne)).zip(w.ly.chunks_exact(ne)) {
+        occ.fill(0.0);
+        for (px, py) in w.px.chunks_exact(ne).zip(w.py.chunks_exact(ne)) {
             for ((((o, px), py), lx), ly) in occ.iter_mut().zip(px).zip(py).zip(lx).zip(ly) {
                 let dx = px - lx;
                 let dy = py - ly;
@@ -297,30 +293,35 @@ pub fn occupancy_worlds(r2: f64, w: &Positions<'_>, occ: &mut [f32]) {
 #[inline(always)]
 pub fn observe_worlds(w: &Positions<'_>, (vx, vy): (&[f64], &[f64]), occ: &[f32], stride: usize, obs: &mut [f32]) {
     let (n, ne) = (w.n, w.ne);
-    for i in 0..n {
-        let block = &mut obs[i * stride * ne..(i + 1) * stride * ne];
-        let mut feats = block.chunks_exact_mut(ne);
-        let (px, py) = (&w.px[w.row(i)], &w.py[w.row(i)]);
-        for src in [&vx[w.row(i)], &vy[w.row(i)], px, py] {
-            for (o, v) in feats.next().expect("feature").iter_mut().zip(src) {
+    let rel = |out: &mut [f32], other: &[f64], me: &[f64]| {
+        for ((o, a), b) in out.iter_mut().zip(other).zip(me) {
+            *o = (a - b) as f32;
+        }
+    };
+    let agents = || w.px.chunks_exact(ne).zip(w.py.chunks_exact(ne));
+    let own = vx.chunks_exact(ne).zip(vy.chunks_exact(ne)).zip(agents());
+    for (i, (block, ((vx, vy), (px, py)))) in obs.chunks_exact_mut(stride * ne).zip(own).enumerate() {
+        let (mine, rest) = block.split_at_mut(4 * ne);
+        let (landmarks, rest) = rest.split_at_mut(2 * n * ne);
+        let (others, rest) = rest.split_at_mut(2 * (n - 1) * ne);
+        for (o, src) in mine.chunks_exact_mut(ne).zip([vx, vy, px, py]) {
+            for (o, v) in o.iter_mut().zip(src) {
                 *o = *v as f32;
             }
         }
-        let rel = |out: &mut [f32], other: &[f64], me: &[f64]| {
-            for ((o, a), b) in out.iter_mut().zip(other).zip(me) {
-                *o = (a - b) as f32;
-            }
-        };
-        for k in 0..n {
-            rel(feats.next().expect("feature"), &w.lx[w.row(k)], px);
-            rel(feats.next().expect("feature"), &w.ly[w.row(k)], py);
+        for ((o, lx), ly) in landmarks.chunks_exact_mut(2 * ne).zip(w.lx.chunks_exact(ne)).zip(w.ly.chunks_exact(ne)) {
+            let (ox, oy) = o.split_at_mut(ne);
+            rel(ox, lx, px);
+            rel(oy, ly, py);
         }
-        for j in (0..n).filter(|&j| j != i) {
-            rel(feats.next().expect("feature"), &w.px[w.row(j)], px);
-            rel(feats.next().expect("feature"), &w.py[w.row(j)], py);
+        let others_of_i = agents().enumerate().filter(|&(j, _)| j != i).map(|(_, r)| r);
+        for (o, (qx, qy)) in others.chunks_exact_mut(2 * ne).zip(others_of_i) {
+            let (ox, oy) = o.split_at_mut(ne);
+            rel(ox, qx, px);
+            rel(oy, qy, py);
         }
-        for k in 0..n {
-            feats.next().expect("feature").copy_from_slice(&occ[w.row(k)]);
+        for (o, occ) in rest.chunks_exact_mut(ne).zip(occ.chunks_exact(ne)).take(n) {
+            o.copy_from_slice(occ);
         }
     }
 }

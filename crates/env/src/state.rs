@@ -3,6 +3,21 @@
 
 use crate::params::MAX_AGENTS;
 
+/// Row `i` of a world-major array of `ne` worlds (agent, landmark or feature `i` of every world:
+/// `a[i ne..(i + 1) ne]`), exactly `ne` long, so that a loop over `0..ne` indexes it without
+/// bounds checks and, with `ne = 1`, is one element: the stages of the step are written over
+/// these rows, for the batched and the single world alike.
+#[inline(always)]
+pub fn row<T>(a: &[T], i: usize, ne: usize) -> &[T] {
+    &a[i * ne..][..ne]
+}
+
+/// [`row`], mutable.
+#[inline(always)]
+pub fn row_mut<T>(a: &mut [T], i: usize, ne: usize) -> &mut [T] {
+    &mut a[i * ne..][..ne]
+}
+
 /// Positions (m) and velocities (m/s) of up to `MAX_AGENTS` agents and landmarks.
 /// Only the first `n` entries of each array are meaningful.
 #[derive(Debug, Clone, Copy, PartialEq)]
