@@ -1,16 +1,7 @@
 """Stable-Baselines3's PPO learns task 4 on parallel_env through SuperSuit: a short, seeded run
 of examples/sb3_ppo.py."""
 
-import importlib.util
-
-from conftest import EXAMPLES
-
-
-def load(name):
-    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+from conftest import load
 
 
 def test_sb3_ppo_through_supersuit_raises_the_team_return_on_task_4():
