@@ -102,14 +102,16 @@ class ChronoEnv(EnvBase):
         if reward is not None:
             agents["reward"] = reward
         flag = torch.full((e, 1), done, dtype=torch.bool)
+        # On the env's device already, so EnvBase.step's move to it is a no-op.
         return TensorDict(
             {
-                GROUP: TensorDict(agents, batch_size=(e, n)),
+                GROUP: TensorDict(agents, batch_size=(e, n), device=self.device),
                 "done": flag,
                 "terminated": torch.zeros((e, 1), dtype=torch.bool),
                 "truncated": flag.clone(),
             },
             batch_size=(e,),
+            device=self.device,
         )
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
