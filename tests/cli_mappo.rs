@@ -375,3 +375,64 @@ fn a_mappo_pretraining_resumes_bit_for_bit_and_its_checkpoint_fine_tunes() {
         let _ = std::fs::remove_dir_all(d);
     }
 }
+
+/// A run with both normalizations: its config.toml keeps the keys, it resumes bit for bit (the
+/// statistics are in the saved state), its checkpoint fine-tunes (the statistics carried) and
+/// plays without its config; a checkpoint without statistics is refused by a config that asks
+/// for them (one line naming the file and the key, exit 2), bad values are refused naming the
+/// key, and META refuses the keys it cannot carry.
+#[test]
+fn a_normalized_mappo_run_resumes_bit_for_bit_and_its_statistics_must_match() {
+    let dir = tmp("norm");
+    let cfg = dir.join("tiny.toml");
+    write(&cfg, &TINY.replace("hidden = 16", "hidden = 16\nobs-norm = true\nvalue-norm = \"popart\""));
+    let (whole, cut, plain) = (dir.join("whole"), dir.join("cut"), dir.join("plain"));
+    ok(&["train", "--config", s(&cfg), "--out", s(&whole)]);
+    let resolved = std::fs::read_to_string(whole.join("config.toml")).unwrap();
+    assert!(resolved.contains("obs-norm = true") && resolved.contains("value-norm = \"popart\""), "{resolved}");
+    let o = chrono(&["train", "--config", s(&cfg), "--out", s(&cut), "--stop-after", "3"]);
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    ok(&["train", "--resume", s(&cut)]);
+    assert_same_run(&whole, &cut, "train.csv");
+    let ck = whole.join("checkpoint.safetensors");
+    let ft = dir.join("ft");
+    ok(&["eval", "--task", "5", "--checkpoint", s(&ck), "--out", s(&ft)]);
+    assert!(ft.join("checkpoint.safetensors").is_file());
+    let trace = dir.join("t.csv");
+    ok(&["rollout", "--task", "4", "--seed", "3", "--episodes", "1", "--policy", s(&ck), "--out", s(&trace)]);
+
+    let plain_cfg = dir.join("plain.toml");
+    write(&plain_cfg, TINY);
+    ok(&["train", "--config", s(&plain_cfg), "--out", s(&plain)]);
+    let old = plain.join("checkpoint.safetensors");
+    let never = dir.join("never");
+    let ev = |ck: &Path, set: &str| {
+        ["eval", "--task", "5", "--checkpoint", s(ck), "--config", s(&plain_cfg), "--set", set, "--out", s(&never)]
+            .map(String::from)
+    };
+    let args = ev(&old, "mappo.obs-norm=true");
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    refused(&args, &never, &[s(&old), "no obs-norm statistics", "mappo.obs-norm"]);
+    let args = ev(&ck, "mappo.value-norm=popart");
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    refused(&args, &never, &[s(&ck), "trained with mappo.obs-norm"]);
+    let train = |extra: &[&str]| -> Vec<String> {
+        let mut a = vec!["train", "--config", s(&plain_cfg), "--out", s(&never)];
+        a.extend_from_slice(extra);
+        a.into_iter().map(String::from).collect()
+    };
+    for (extra, needles) in [
+        (vec!["--set", "mappo.obs-clip=0"], vec!["--set mappo.obs-clip=0", "must be in (0, 1e6]"]),
+        (vec!["--set", "mappo.value-norm=pop"], vec!["mappo.value-norm", "pop"]),
+        (vec!["--set", "mappo.obs-norm=3"], vec!["mappo.obs-norm"]),
+        (
+            vec!["--set", "run.kind=meta", "--set", "mappo.obs-norm=true"],
+            vec!["--set mappo.obs-norm=true", "not built for run.kind = \"meta\""],
+        ),
+    ] {
+        let a = train(&extra);
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        refused(&a, &never, &needles);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

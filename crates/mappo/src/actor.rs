@@ -10,6 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::error::{Error, Result};
 use crate::layout::{actor_in, ix};
 use crate::losses::gaussian_logp;
+use crate::normalize::ObsNorm;
 
 /// Write the joint observation of every world (`n * d` floats, agent-major, as
 /// [`chrono_env::Env::obs`]) from feature-major batched observations into `joint[e * n * d..]`.
@@ -36,6 +37,11 @@ pub(crate) fn actor_rows(joint: &[f32], n: usize, d: usize, x: &mut [f32]) {
 /// The actor's weights and buffers. Stochastic (sampling) or deterministic (the mean).
 pub struct GaussianActor {
     net: StackedMlp,
+    /// The observation normalizer (`mappo.obs-norm`), applied to every joint observation.
+    pub(crate) norm: Option<ObsNorm>,
+    /// Merge every observation acted on into `norm`'s statistics before normalizing it (while
+    /// collecting a rollout); off, the statistics are frozen (evaluation, playing).
+    pub(crate) learn_norm: bool,
     log_std: [f32; ACT_DIM],
     n: usize,
     d: usize,
@@ -53,13 +59,20 @@ pub struct GaussianActor {
 }
 
 impl GaussianActor {
-    /// The actor of `params` in `layout`.
-    pub(crate) fn new(layout: &ParamLayout, params: &[f32], deterministic: bool) -> Result<Self> {
+    /// The actor of `params` in `layout`, normalizing its observations with `norm` (frozen).
+    pub(crate) fn new(
+        layout: &ParamLayout,
+        params: &[f32],
+        norm: Option<ObsNorm>,
+        deterministic: bool,
+    ) -> Result<Self> {
         let net = StackedMlp::from_flat_stack(layout, params, ix::ACTOR, 1, &Device::Cpu)?;
         let s = &layout.specs[ix::LOG_STD];
         let log_std = [params[s.offset], params[s.offset + 1]];
         Ok(GaussianActor {
             net,
+            norm,
+            learn_norm: false,
             log_std,
             n: layout.n_agents,
             d: layout.obs_dim,
@@ -78,7 +91,8 @@ impl GaussianActor {
         self.log_std
     }
 
-    /// The joint-observation rows of the last [`BatchPolicy::act_batch`] (`[n_envs, n * d]`).
+    /// The joint-observation rows of the last [`BatchPolicy::act_batch`] (`[n_envs, n * d]`),
+    /// normalized when the actor normalizes.
     pub(crate) fn joint(&self) -> &[f32] {
         &self.joint
     }
@@ -102,6 +116,12 @@ impl GaussianActor {
         self.joint.resize(n_envs * n * d, 0.0);
         self.x.resize(rows * actor_in(n, d), 0.0);
         joint_rows(obs, n_envs, n * d, &mut self.joint);
+        if let Some(norm) = &mut self.norm {
+            if self.learn_norm {
+                norm.update(&self.joint);
+            }
+            norm.apply(&mut self.joint);
+        }
         actor_rows(&self.joint, n, d, &mut self.x);
         self.forward(rows)?;
         self.sampled.resize(rows * ACT_DIM, 0.0);

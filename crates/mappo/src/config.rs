@@ -20,6 +20,48 @@ pub enum RewardMode {
     Team,
 }
 
+/// How the value's targets are scaled ([`MappoConfig::value_norm`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ValueNorm {
+    /// The value predicts returns as they are (chrono's returns span about 50 per agent).
+    #[default]
+    Off,
+    /// Running mean-std of each head's returns (MAPPO's `ValueNorm` with all-history
+    /// statistics): the value predicts `(R - mean) / std`; GAE de-normalizes its outputs.
+    Running,
+    /// As `running`, and every time the statistics move, the value's output layer is rescaled
+    /// so that its de-normalized outputs stay what they were (PopArt's "preserving outputs
+    /// precisely", van Hasselt et al. 2016).
+    Popart,
+}
+
+impl ValueNorm {
+    /// The name as written in TOML.
+    pub fn name(self) -> &'static str {
+        match self {
+            ValueNorm::Off => "off",
+            ValueNorm::Running => "running",
+            ValueNorm::Popart => "popart",
+        }
+    }
+    fn is_off(&self) -> bool {
+        *self == ValueNorm::Off
+    }
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
+}
+
+fn is_default_obs_clip(c: &f64) -> bool {
+    c.to_bits() == DEFAULT_OBS_CLIP.to_bits()
+}
+
+/// [`MappoConfig::obs_clip`]'s default: 10 standard deviations (Stable-Baselines3's
+/// `VecNormalize` `clip_obs`).
+pub const DEFAULT_OBS_CLIP: f64 = 10.0;
+
 /// Hyper-parameters of MAPPO. A TOML `[mappo]` table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default, rename_all = "kebab-case")]
@@ -79,6 +121,23 @@ pub struct MappoConfig {
     /// core). The same bits for any count: the chunks do not depend on it, and their gradients
     /// and sums are added in chunk order. Default 1.
     pub threads: usize,
+    /// Normalize every feature of the observations by its running mean and variance before
+    /// the actor and the value see it (the joint observation's `N * d` features, so agent
+    /// `i`'s actor input uses agent `i`'s statistics; the one-hot index is left as it is).
+    /// The statistics merge every rollout step's observations (f64, Chan et al.'s parallel
+    /// Welford update), are saved with the learner, are frozen while evaluating or playing,
+    /// and keep updating in a fine-tuning that starts from them. Default false (the bits of
+    /// a run without it are those of chrono before it existed).
+    #[serde(skip_serializing_if = "is_false")]
+    pub obs_norm: bool,
+    /// With `obs-norm`, each normalized feature is clipped to `[-obs-clip, obs-clip]`
+    /// standard deviations. Default 10 (Stable-Baselines3's `VecNormalize`).
+    #[serde(skip_serializing_if = "is_default_obs_clip")]
+    pub obs_clip: f64,
+    /// Scale the value's targets by running statistics of the returns (`"running"` or
+    /// `"popart"`, [`ValueNorm`]); `value-clip` stays in return units. Default `"off"`.
+    #[serde(skip_serializing_if = "ValueNorm::is_off")]
+    pub value_norm: ValueNorm,
 }
 
 impl Default for MappoConfig {
@@ -106,6 +165,9 @@ impl Default for MappoConfig {
             adam_beta2: 0.999,
             adam_eps: 1e-5,
             threads: 1,
+            obs_norm: false,
+            obs_clip: DEFAULT_OBS_CLIP,
+            value_norm: ValueNorm::Off,
         }
     }
 }
@@ -153,7 +215,13 @@ impl MappoConfig {
         )?;
         check((0.0..1.0).contains(&self.adam_beta1), "mappo.adam-beta1", self.adam_beta1, "must be in [0, 1)")?;
         check((0.0..1.0).contains(&self.adam_beta2), "mappo.adam-beta2", self.adam_beta2, "must be in [0, 1)")?;
-        check(pos(self.adam_eps), "mappo.adam-eps", self.adam_eps, "must be finite and > 0")
+        check(pos(self.adam_eps), "mappo.adam-eps", self.adam_eps, "must be finite and > 0")?;
+        check(
+            self.obs_clip.is_finite() && self.obs_clip > 0.0 && self.obs_clip <= 1e6,
+            "mappo.obs-clip",
+            self.obs_clip,
+            "must be in (0, 1e6] (standard deviations)",
+        )
     }
 
     /// The learning-rate factor for iteration `iteration` of `total`: `1 - iteration / total`
@@ -201,10 +269,30 @@ mod tests {
             (MappoConfig { value_clip: f64::NAN, ..d() }, "mappo.value-clip = NaN"),
             (MappoConfig { actor_lr: -1.0, ..d() }, "mappo.actor-lr = -1"),
             (MappoConfig { log_std_init: 5.0, ..d() }, "mappo.log-std-init = 5"),
+            (MappoConfig { obs_clip: 0.0, ..d() }, "mappo.obs-clip = 0"),
+            (MappoConfig { obs_clip: f64::INFINITY, obs_norm: true, ..d() }, "mappo.obs-clip = inf"),
         ];
         for (cfg, prefix) in cases {
             let msg = cfg.validate().unwrap_err().to_string();
             assert!(msg.starts_with(prefix), "{msg:?} should start with {prefix:?}");
+        }
+    }
+
+    /// The normalization keys parse in kebab-case, refuse values of the wrong kind naming the
+    /// key, and are left out of a default config's TOML (so a run directory's config.toml
+    /// without them is byte-identical to one written before they existed).
+    #[test]
+    fn normalization_keys_parse_and_stay_out_of_default_toml() {
+        let cfg: MappoConfig = toml::from_str("obs-norm = true\nobs-clip = 5.0\nvalue-norm = \"popart\"\n").unwrap();
+        assert_eq!((cfg.obs_norm, cfg.obs_clip, cfg.value_norm), (true, 5.0, ValueNorm::Popart));
+        let text = toml::to_string(&cfg).unwrap();
+        assert!(text.contains("obs-norm = true") && text.contains("value-norm = \"popart\""), "{text}");
+        assert_eq!(toml::from_str::<MappoConfig>(&text).unwrap(), cfg);
+        let plain = toml::to_string(&MappoConfig::default()).unwrap();
+        assert!(!plain.contains("obs-") && !plain.contains("value-norm"), "{plain}");
+        for (bad, key) in [("value-norm = \"popArt\"\n", "value-norm"), ("obs-norm = 1\n", "obs-norm")] {
+            let e = toml::from_str::<MappoConfig>(bad).unwrap_err().to_string();
+            assert!(e.contains(key), "{bad:?}: {e}");
         }
     }
 

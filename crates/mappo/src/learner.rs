@@ -8,11 +8,12 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::actor::{joint_rows, GaussianActor};
-use crate::config::MappoConfig;
+use crate::config::{MappoConfig, ValueNorm};
 use crate::error::{Error, Result};
 use crate::gae::gae;
 use crate::layout::{actor_in, ix, layout};
 use crate::losses::{gaussian_entropy, surrogate, value_loss};
+use crate::normalize::{ObsNorm, RunningStats};
 use crate::rollout::{Collector, Record, RolloutBuffer};
 
 // `MappoConfig::init` lives beside what it builds, so the config does not import the learner.
@@ -36,7 +37,8 @@ pub struct IterStats {
     pub updates: u64,
     /// Mean clipped-surrogate loss over the iteration's minibatches (without the entropy term).
     pub policy_loss: f64,
-    /// Mean value loss (clipped, halved squared error).
+    /// Mean value loss (clipped, halved squared error; in normalized units with
+    /// `mappo.value-norm`).
     pub value_loss: f64,
     /// Entropy of the action distribution after the iteration (per agent).
     pub entropy: f64,
@@ -66,14 +68,29 @@ pub struct Mappo {
     updates: u64,
     lr_scale: f64,
     actor_updates: bool,
+    /// `mappo.obs-norm`'s normalizer (statistics of the joint observation's features).
+    obs_norm: Option<ObsNorm>,
+    /// `mappo.value-norm`'s statistics of each value head's returns.
+    value_stats: Option<RunningStats>,
+}
+
+/// The normalizations' statistics of a learner, as saved with it.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct NormStats {
+    /// Of the joint observation's `N * d` features (`mappo.obs-norm`).
+    pub obs: Option<RunningStats>,
+    /// Of each of the `N` value heads' returns (`mappo.value-norm`).
+    pub value: Option<RunningStats>,
 }
 
 /// Rows of a rollout's advantages, returns and old values, indexed as [`RolloutBuffer`]'s
-/// per-agent arrays.
+/// per-agent arrays; the returns and old values in the units the value predicts (normalized
+/// with `mappo.value-norm`), and the value clip of each head in the same units.
 struct Targets {
     adv: Vec<f32>,
     ret: Vec<f32>,
     v_old: Vec<f32>,
+    clip: Vec<f64>,
 }
 
 /// What every chunk of a minibatch reads.
@@ -126,9 +143,14 @@ impl Mappo {
         }
         let ls = &layout.specs[ix::LOG_STD];
         params[ls.offset..ls.offset + ls.len].fill(cfg.log_std_init as f32);
-        Self::from_parts(cfg, n_agents, obs_dim, params, None, 0, 0)
+        let stats = NormStats {
+            obs: cfg.obs_norm.then(|| RunningStats::new(n_agents * obs_dim)),
+            value: (cfg.value_norm != ValueNorm::Off).then(|| RunningStats::new(n_agents)),
+        };
+        Self::from_parts(cfg, n_agents, obs_dim, params, None, 0, 0, stats)
     }
 
+    #[allow(clippy::too_many_arguments)] // each argument is one saved part of the learner
     pub(crate) fn from_parts(
         cfg: MappoConfig,
         n_agents: usize,
@@ -137,6 +159,7 @@ impl Mappo {
         adam: Option<AdamState>,
         iterations: u64,
         updates: u64,
+        stats: NormStats,
     ) -> Result<Self> {
         if n_agents == 0 || obs_dim == 0 {
             return Err(Error::Mismatch {
@@ -162,7 +185,19 @@ impl Mappo {
                 got: adam.m.len().to_string(),
             });
         }
+        let dims =
+            [("observation statistics", &stats.obs, n_agents * obs_dim), ("value statistics", &stats.value, n_agents)];
+        for (what, st, dim) in dims {
+            if let Some(st) = st {
+                if st.mean.len() != dim || st.m2.len() != dim {
+                    return Err(Error::Mismatch { what, expected: dim.to_string(), got: st.mean.len().to_string() });
+                }
+            }
+        }
+        let obs_norm = stats.obs.map(|st| ObsNorm::new(st, cfg.obs_clip));
         Ok(Mappo {
+            obs_norm,
+            value_stats: stats.value,
             cfg,
             layout,
             params,
@@ -190,6 +225,10 @@ impl Mappo {
     /// Mutable view of [`Mappo::params`] (the Adam state is untouched).
     pub fn params_mut(&mut self) -> &mut [f32] {
         &mut self.params
+    }
+    /// The normalizations' statistics (each `None` when its key is off).
+    pub fn norm_stats(&self) -> NormStats {
+        NormStats { obs: self.obs_norm.as_ref().map(|n| n.stats.clone()), value: self.value_stats.clone() }
     }
     /// Adam state (moments and step count).
     pub fn adam(&self) -> &AdamState {
@@ -235,13 +274,43 @@ impl Mappo {
         self.actor_updates = on;
     }
 
-    /// The actor, sampling (`deterministic = false`) or acting with its mean.
+    /// The actor, sampling (`deterministic = false`) or acting with its mean; it normalizes
+    /// its observations with this learner's statistics, frozen (only [`Mappo::iterate`]'s
+    /// rollouts update them).
     pub fn actor(&self, deterministic: bool) -> Result<GaussianActor> {
-        GaussianActor::new(&self.layout, &self.params, deterministic)
+        GaussianActor::new(&self.layout, &self.params, self.obs_norm.clone(), deterministic)
     }
 
-    /// Values `V_i(s)` of joint observations `joint` (`rows` rows of `N * d`), `[rows, N]`.
+    /// Values `V_i(s)` of joint observations `joint` (`rows` rows of `N * d`, as the worlds
+    /// give them), `[rows, N]`, in return units.
     pub fn values(&self, joint: &[f32]) -> Result<Vec<f32>> {
+        let mut v = match &self.obs_norm {
+            Some(norm) => {
+                let mut x = joint.to_vec();
+                norm.apply(&mut x);
+                self.value_outputs(&x)?
+            }
+            None => self.value_outputs(joint)?,
+        };
+        self.denormalize(&mut v);
+        Ok(v)
+    }
+
+    /// With `mappo.value-norm`, the value's outputs `[rows, N]` to return units: `v * std_i +
+    /// mean_i` by the statistics the value was last fit to.
+    fn denormalize(&self, v: &mut [f32]) {
+        if let Some(st) = &self.value_stats {
+            let n = self.layout.n_agents;
+            for row in v.chunks_exact_mut(n) {
+                for (i, x) in row.iter_mut().enumerate() {
+                    *x = (*x as f64 * st.std(i) + st.mean[i]) as f32;
+                }
+            }
+        }
+    }
+
+    /// The value network's outputs on already normalized inputs, `[rows, N]`.
+    fn value_outputs(&self, joint: &[f32]) -> Result<Vec<f32>> {
         let nd = self.layout.n_agents * self.layout.obs_dim;
         let rows = joint.len() / nd;
         let dev = Device::Cpu;
@@ -287,18 +356,25 @@ impl Mappo {
     ) -> Result<IterStats> {
         self.check_env(env)?;
         let (n, d, ne, t_len) = (self.layout.n_agents, self.layout.obs_dim, self.cfg.envs, self.cfg.rollout_steps);
-        let mut col =
-            Collector { actor: self.actor(false)?, buf: RolloutBuffer::new(n, d, ne, t_len, self.cfg.reward) };
+        let mut actor = self.actor(false)?;
+        // The rollout's observations update the statistics as they come (Stable-Baselines3's
+        // `VecNormalize`), so the first rollout is already normalized by its own first step.
+        actor.learn_norm = true;
+        let mut col = Collector { actor, buf: RolloutBuffer::new(n, d, ne, t_len, self.cfg.reward) };
         col.buf.clear();
         let ro_stats = ro.run(env, t_len, &mut col, &mut Record, policy_rng);
         if let Some(e) = col.actor.fault.take() {
             return Err(e);
+        }
+        if self.obs_norm.is_some() {
+            self.obs_norm = col.actor.norm.take();
         }
         let buf = col.buf;
         // The state after the rollout's last step, when the episodes did not end there.
         let mut last_x = vec![0f32; ne * n * d];
         joint_rows(env.obs(), ne, n * d, &mut last_x);
         let targets = self.targets(&buf, &last_x)?;
+        let targets = self.fit_value_norm(targets)?;
         let mut sums = Sums::default();
         let steps = t_len * ne;
         let mut order: Vec<u32> = (0..steps as u32).collect();
@@ -333,11 +409,14 @@ impl Mappo {
         })
     }
 
-    /// Old values, GAE advantages and returns of a rollout.
+    /// Old values, GAE advantages and returns of a rollout, in return units. The stored
+    /// value inputs are already normalized (as the actor saw them); the final and last
+    /// observations are the worlds' own and are normalized by the statistics after the rollout.
     fn targets(&self, buf: &RolloutBuffer, last_x: &[f32]) -> Result<Targets> {
         let (n, ne, t_len) = (buf.n, buf.envs, buf.t);
         let k = ne * n;
-        let v_old = self.values(&buf.value_x)?;
+        let mut v_old = self.value_outputs(&buf.value_x)?;
+        self.denormalize(&mut v_old);
         let v_final = self.values(&buf.final_x)?;
         let v_last = self.values(last_x)?;
         let mut next = vec![0f32; t_len * k];
@@ -354,7 +433,50 @@ impl Mappo {
         let mut adv = vec![0f32; t_len * k];
         gae(&buf.rewards, &v_old, &next, &buf.ends, self.cfg.gamma, self.cfg.gae_lambda, &mut adv);
         let ret = adv.iter().zip(&v_old).map(|(a, v)| a + v).collect();
-        Ok(Targets { adv, ret, v_old })
+        Ok(Targets { adv, ret, v_old, clip: vec![self.cfg.value_clip; n] })
+    }
+
+    /// With `mappo.value-norm`: merge the rollout's returns into each head's statistics
+    /// (PopArt: rescale the value's output layer so that its de-normalized outputs do not
+    /// move), then express the returns, the old values and the value clip in the new
+    /// normalized units. Without it, the targets as they are.
+    fn fit_value_norm(&mut self, mut tg: Targets) -> Result<Targets> {
+        let Some(st) = &mut self.value_stats else {
+            return Ok(tg);
+        };
+        let n = self.layout.n_agents;
+        let old = st.clone();
+        st.merge_rows(&tg.ret);
+        let new = st.clone();
+        if !(0..n).all(|i| new.mean[i].is_finite() && new.m2[i].is_finite()) {
+            return Err(Error::NonFinite { what: "value statistics", update: self.updates });
+        }
+        if self.cfg.value_norm == ValueNorm::Popart {
+            // Output i: v_i = w_i . h + b_i predicted (R - mu_i) / s_i; after the move it must
+            // predict the same R under (mu'_i, s'_i): w'_i = w_i s_i / s'_i, b'_i = (s_i b_i +
+            // mu_i - mu'_i) / s'_i.
+            let (b, w) = (&self.layout.specs[ix::VALUE + 4], &self.layout.specs[ix::VALUE + 5]);
+            let (b_at, w_at, w_len) = (b.offset, w.offset, w.len);
+            for i in 0..n {
+                let (s, s2) = (old.std(i), new.std(i));
+                let bi = &mut self.params[b_at + i];
+                *bi = ((s * *bi as f64 + old.mean[i] - new.mean[i]) / s2) as f32;
+                for x in self.params[w_at..w_at + w_len].iter_mut().skip(i).step_by(n) {
+                    *x = (*x as f64 * s / s2) as f32;
+                }
+            }
+        }
+        let norm = |v: &mut [f32]| {
+            for row in v.chunks_exact_mut(n) {
+                for (i, x) in row.iter_mut().enumerate() {
+                    *x = ((*x as f64 - new.mean[i]) / new.std(i)) as f32;
+                }
+            }
+        };
+        norm(&mut tg.ret);
+        norm(&mut tg.v_old);
+        tg.clip = (0..n).map(|i| self.cfg.value_clip / new.std(i)).collect();
+        Ok(tg)
     }
 
     /// One clipped update of the actor and the value on the world-steps `idx` (all their
@@ -529,7 +651,7 @@ impl Mappo {
         for (j, &w) in part.iter().enumerate() {
             for i in 0..n {
                 let r = w as usize * n + i;
-                let (l, g) = value_loss(v[j * n + i], tg.v_old[r], tg.ret[r], self.cfg.value_clip);
+                let (l, g) = value_loss(v[j * n + i], tg.v_old[r], tg.ret[r], tg.clip[i]);
                 out.rows_value.push(l * ctx.scale);
                 dv[j * n + i] = (g * ctx.scale) as f32;
             }
@@ -576,5 +698,75 @@ fn shuffle(v: &mut [u32], rng: &mut ChaCha8Rng) {
     for i in (1..v.len()).rev() {
         let j = rng.random_range(0..=i);
         v.swap(i, j);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn joint_rows_of(seed: u64, rows: usize, nd: usize) -> Vec<f32> {
+        let mut r = ChaCha8Rng::seed_from_u64(seed);
+        (0..rows * nd).map(|_| r.random_range(-2.0f32..2.0)).collect()
+    }
+
+    /// PopArt's rescale keeps every de-normalized value output where it was (to f32 rounding)
+    /// while the statistics move a long way; `running` lets them move with the statistics.
+    #[test]
+    fn popart_preserves_the_values_and_running_does_not() {
+        let (n, d) = (3, 5);
+        let x = joint_rows_of(1, 40, n * d);
+        for (mode, preserved) in [(ValueNorm::Popart, true), (ValueNorm::Running, false)] {
+            let cfg = MappoConfig { hidden: 8, value_norm: mode, value_clip: 4.0, ..Default::default() };
+            let mut m = cfg.init(n, d, &mut ChaCha8Rng::seed_from_u64(2)).unwrap();
+            let before = m.values(&x).unwrap();
+            // Returns around -40 with spread 10, per head.
+            let ret: Vec<f32> = (0..60 * n).map(|k| -40.0 + 10.0 * ((k % 7) as f32 - 3.0) + k as f32 % 3.0).collect();
+            let tg = Targets { adv: vec![0.0; ret.len()], v_old: ret.clone(), ret, clip: vec![4.0; n] };
+            let tg = m.fit_value_norm(tg).unwrap();
+            let after = m.values(&x).unwrap();
+            let st = m.norm_stats().value.unwrap();
+            assert_eq!(st.count, 60);
+            assert!(st.mean[0] < -30.0 && st.std(0) > 5.0, "{st:?}");
+            let moved = before.iter().zip(&after).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
+            if preserved {
+                assert!(moved < 1e-4, "{mode:?} moved a value by {moved}");
+            } else {
+                assert!(moved > 10.0, "{mode:?} should move the values with the statistics, moved {moved}");
+            }
+            // The targets are in normalized units, the clip too.
+            let mean_t = tg.ret.iter().map(|&r| r as f64).sum::<f64>() / tg.ret.len() as f64;
+            assert!(mean_t.abs() < 1e-5, "{mean_t}");
+            assert!((tg.clip[0] - 4.0 / st.std(0)).abs() < 1e-12);
+        }
+    }
+
+    /// Value normalization off: the targets are passed through untouched, clip included.
+    #[test]
+    fn without_value_norm_the_targets_are_untouched() {
+        let cfg = MappoConfig { hidden: 8, ..Default::default() };
+        let mut m = cfg.init(2, 3, &mut ChaCha8Rng::seed_from_u64(2)).unwrap();
+        let tg =
+            Targets { adv: vec![1.0; 4], ret: vec![-3.0, 2.0, 5.0, 7.0], v_old: vec![0.5; 4], clip: vec![10.0; 2] };
+        let out = m.fit_value_norm(tg).unwrap();
+        assert_eq!((out.ret, out.v_old, out.clip), (vec![-3.0, 2.0, 5.0, 7.0], vec![0.5; 4], vec![10.0; 2]));
+        assert_eq!(m.norm_stats(), NormStats::default());
+    }
+
+    /// With obs-norm, `values` normalizes the worlds' observations with the learner's
+    /// statistics: the same rows normalized by hand give the network's outputs.
+    #[test]
+    fn values_normalize_raw_observations() {
+        let (n, d) = (2, 4);
+        let cfg = MappoConfig { hidden: 8, obs_norm: true, ..Default::default() };
+        let mut m = cfg.init(n, d, &mut ChaCha8Rng::seed_from_u64(4)).unwrap();
+        let seen: Vec<f32> = joint_rows_of(5, 30, n * d).iter().map(|x| 3.0 * x + 1.0).collect();
+        m.obs_norm.as_mut().unwrap().update(&seen);
+        let x = joint_rows_of(6, 5, n * d);
+        let mut xn = x.clone();
+        m.obs_norm.as_ref().unwrap().apply(&mut xn);
+        assert_ne!(x, xn);
+        assert_eq!(m.values(&x).unwrap(), m.value_outputs(&xn).unwrap());
     }
 }

@@ -12,8 +12,11 @@
 //! `iterate`'s policy stream, minibatch order from its minibatch stream, resets from the env's
 //! own per-world streams.
 //!
-//! Observation normalization is not built: chrono's observations are positions and velocities
-//! of order 1 already (the arena is 2 m wide), and nothing has measured a need for it.
+//! Two normalizations are built, both off by default (so a default run keeps the bits it had
+//! before them): `mappo.obs-norm`, running statistics of every observation feature applied to
+//! the actor's and the value's inputs, and `mappo.value-norm`, the value predicting returns
+//! scaled by their running statistics (optionally PopArt's output-preserving rescale). Their
+//! statistics ([`normalize`]) are part of the learner's bytes.
 
 pub mod actor;
 pub mod config;
@@ -23,11 +26,12 @@ pub mod gae;
 pub mod layout;
 pub mod learner;
 pub mod losses;
+pub mod normalize;
 pub mod rollout;
 pub mod state;
 
 pub use actor::GaussianActor;
-pub use config::{MappoConfig, RewardMode};
+pub use config::{MappoConfig, RewardMode, ValueNorm};
 pub use error::{Error, Result};
 pub use evaluate::evaluate_batched;
 pub use learner::{IterStats, Mappo};

@@ -118,7 +118,8 @@ fn checkpoint_actors(path: &Path, env: &Env) -> Result<Box<dyn Policy>> {
         let usage = |e: chrono_mappo::Error| Error::Usage(format!("--policy {shown}: {e}"));
         let (n, d, h) = chrono_mappo::state::read_dims(&bytes).map_err(usage)?;
         check_dims(path, env, n, d)?;
-        let cfg = chrono_mappo::MappoConfig { hidden: h, ..Default::default() };
+        let cfg = chrono_mappo::state::playing_config(&bytes).map_err(usage)?;
+        debug_assert_eq!(cfg.hidden, h);
         let learner = chrono_mappo::Mappo::from_bytes(&cfg, &bytes, n, d).map_err(usage)?;
         return Ok(Box::new(learner.actor(true).map_err(usage)?));
     }

@@ -229,6 +229,19 @@ pub(super) fn validate_mappo(cfg: &Config) -> Result<(), Bad> {
             ));
         }
         cfg.mappo_pretrain.validate().map_err(|(key, value, why)| Bad::Value { key, value, why })?;
+        // META's meta step moves theta's parameters only; the normalizers' statistics of its
+        // inner learners would have no theta to go to. (DR's theta is its one learner.)
+        if cfg.run.kind == Kind::Meta {
+            let m = &cfg.mappo;
+            let on =
+                [("mappo.obs-norm", m.obs_norm), ("mappo.value-norm", m.value_norm != chrono_mappo::ValueNorm::Off)];
+            if let Some((key, _)) = on.into_iter().find(|(_, on)| *on) {
+                return Err(conflict(
+                    key,
+                    format!("{key}: not built for run.kind = \"meta\" (the meta step has no statistics to move); remove it or use run.kind = \"dr\""),
+                ));
+            }
+        }
     }
     cfg.mappo.validate().map_err(Bad::from_mappo)?;
     let (steps, len) = (cfg.mappo.rollout_steps, cfg.env.episode_len);
