@@ -2,10 +2,11 @@
 //! each, `chrono train --out SETTING/s<seed>`), the evaluation return of every seed's last row
 //! of `train.csv`, summarized as the median with a distribution-free 95% interval (order
 //! statistics), the mean with its Student-t 95% interval, the interquartile mean with rliable's
-//! bootstrap interval, and Welch's p against the first setting.
+//! bootstrap interval, and Welch's p against the first setting. `--at=I` takes the row of
+//! iteration `I` instead of the last.
 //!
 //! ```sh
-//! cargo run --release -p chrono-mappo --example ablation_table -- NAME=DIR [NAME=DIR ...]
+//! cargo run --release -p chrono-mappo --example ablation_table -- [--at=I] NAME=DIR [NAME=DIR ...]
 //! ```
 
 use std::path::Path;
@@ -14,15 +15,19 @@ use chrono_stats::{stratified_bootstrap_iqm, summarize, welch_t_test, Quantile};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-/// The last row's `mean_return` of `dir/train.csv`, with the row's iteration.
-fn last_return(dir: &Path) -> Result<(u64, f64), String> {
+/// The `mean_return` of `dir/train.csv`'s row at iteration `at` (the last row if `None`), with
+/// the row's iteration.
+fn row_return(dir: &Path, at: Option<u64>) -> Result<(u64, f64), String> {
     let path = dir.join("train.csv");
     let text = std::fs::read_to_string(&path).map_err(|e| format!("{}: {e}", path.display()))?;
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
     let col = header.iter().position(|c| *c == "mean_return").ok_or(format!("{}: no mean_return", path.display()))?;
-    let last = lines.last().ok_or(format!("{}: no rows", path.display()))?;
-    let f: Vec<&str> = last.split(',').collect();
+    let row = match at {
+        None => lines.last(),
+        Some(i) => lines.find(|l| l.split(',').next() == Some(i.to_string().as_str())),
+    };
+    let f: Vec<&str> = row.ok_or(format!("{}: no row at {at:?}", path.display()))?.split(',').collect();
     let it = f[0].parse().map_err(|e| format!("{}: {e}", path.display()))?;
     let r = f[col].parse().map_err(|e| format!("{}: {e}", path.display()))?;
     Ok((it, r))
@@ -57,7 +62,12 @@ fn median(sorted: &[f64]) -> f64 {
 
 fn main() -> Result<(), String> {
     let mut groups: Vec<(String, Vec<f64>, u64)> = Vec::new();
+    let mut at = None;
     for arg in std::env::args().skip(1) {
+        if let Some(i) = arg.strip_prefix("--at=") {
+            at = Some(i.parse::<u64>().map_err(|e| format!("{arg}: {e}"))?);
+            continue;
+        }
         let (name, dir) = arg.split_once('=').ok_or(format!("{arg}: expected NAME=DIR"))?;
         let mut runs: Vec<_> = std::fs::read_dir(dir)
             .map_err(|e| format!("{dir}: {e}"))?
@@ -68,7 +78,7 @@ fn main() -> Result<(), String> {
         let mut xs = Vec::new();
         let mut iters = 0;
         for r in &runs {
-            let (it, x) = last_return(r)?;
+            let (it, x) = row_return(r, at)?;
             iters = it;
             xs.push(x);
         }

@@ -58,7 +58,7 @@ impl RunningStats {
         if dim == 0 || rows.is_empty() {
             return;
         }
-        assert!(rows.len() % dim == 0, "merge_rows: rows of {dim} floats");
+        assert!(rows.len().is_multiple_of(dim), "merge_rows: rows of {dim} floats");
         let nb = rows.len() / dim;
         let mut mean_b = vec![0f64; dim];
         for r in rows.chunks_exact(dim) {
