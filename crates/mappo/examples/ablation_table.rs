@@ -1,5 +1,6 @@
 //! The table of an ablation over seeds: for each setting (a folder whose subfolders are one run
-//! each, `chrono train --out SETTING/s<seed>`), the evaluation return of every seed's last row
+//! each, `chrono train --out SETTING/s<seed>`; runs without a checkpoint, unfinished, are left
+//! out), the evaluation return of every seed's last row
 //! of `train.csv`, summarized as the median with a distribution-free 95% interval (order
 //! statistics), the mean with its Student-t 95% interval, the interquartile mean with rliable's
 //! bootstrap interval, and Welch's p against the first setting. `--at=I` takes the row of
@@ -72,7 +73,8 @@ fn main() -> Result<(), String> {
         let mut runs: Vec<_> = std::fs::read_dir(dir)
             .map_err(|e| format!("{dir}: {e}"))?
             .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.join("train.csv").is_file())
+            // A finished run has its checkpoint; a running one only part of its curve.
+            .filter(|p| p.join("checkpoint.safetensors").is_file())
             .collect();
         runs.sort();
         let mut xs = Vec::new();
