@@ -4,10 +4,11 @@
 //! of `train.csv`, summarized as the median with a distribution-free 95% interval (order
 //! statistics), the mean with its Student-t 95% interval, the interquartile mean with rliable's
 //! bootstrap interval, and Welch's p against the first setting. `--at=I` takes the row of
-//! iteration `I` instead of the last.
+//! iteration `I` instead of the last; `--curve=I,J,...` prints instead each setting's median
+//! at those iterations.
 //!
 //! ```sh
-//! cargo run --release -p chrono-mappo --example ablation_table -- [--at=I] NAME=DIR [NAME=DIR ...]
+//! cargo run --release -p chrono-mappo --example ablation_table -- [--at=I | --curve=I,J,...] NAME=DIR [NAME=DIR ...]
 //! ```
 
 use std::path::Path;
@@ -63,8 +64,15 @@ fn median(sorted: &[f64]) -> f64 {
 
 fn main() -> Result<(), String> {
     let mut groups: Vec<(String, Vec<f64>, u64)> = Vec::new();
+    let mut curves: Vec<(String, usize, Vec<f64>)> = Vec::new();
     let mut at = None;
+    let mut curve: Option<Vec<u64>> = None;
     for arg in std::env::args().skip(1) {
+        if let Some(list) = arg.strip_prefix("--curve=") {
+            let its = list.split(',').map(|i| i.parse::<u64>().map_err(|e| format!("{arg}: {e}")));
+            curve = Some(its.collect::<Result<_, _>>()?);
+            continue;
+        }
         if let Some(i) = arg.strip_prefix("--at=") {
             at = Some(i.parse::<u64>().map_err(|e| format!("{arg}: {e}"))?);
             continue;
@@ -77,6 +85,23 @@ fn main() -> Result<(), String> {
             .filter(|p| p.join("checkpoint.safetensors").is_file())
             .collect();
         runs.sort();
+        if let Some(its) = &curve {
+            curves.push((
+                name.to_string(),
+                runs.len(),
+                its.iter()
+                    .map(|&i| {
+                        let mut v = runs
+                            .iter()
+                            .map(|r| row_return(r, Some(i)).map(|(_, x)| x))
+                            .collect::<Result<Vec<_>, _>>()?;
+                        v.sort_by(f64::total_cmp);
+                        Ok(median(&v))
+                    })
+                    .collect::<Result<Vec<f64>, String>>()?,
+            ));
+            continue;
+        }
         let mut xs = Vec::new();
         let mut iters = 0;
         for r in &runs {
@@ -88,6 +113,16 @@ fn main() -> Result<(), String> {
             return Err(format!("{dir}: {} finished runs, need 2", xs.len()));
         }
         groups.push((name.to_string(), xs, iters));
+    }
+    if let Some(its) = &curve {
+        let head: Vec<String> = its.iter().map(|i| i.to_string()).collect();
+        println!("| setting (seeds) | {} |", head.join(" | "));
+        println!("|---|{}", "---:|".repeat(its.len()));
+        for (name, n, meds) in &curves {
+            let cells: Vec<String> = meds.iter().map(|m| format!("{m:.2}")).collect();
+            println!("| {name} ({n}) | {} |", cells.join(" | "));
+        }
+        return Ok(());
     }
     println!(
         "| setting | seeds | iterations | median [95% interval] | mean ± 95% | IQM [95% bootstrap] | Welch p vs {} |",
