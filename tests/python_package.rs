@@ -11,21 +11,10 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// The directory holding this test executable's profile: `<target>/release` (the test runs from
-/// `<target>/release/deps/`).
-fn profile_dir() -> PathBuf {
-    let exe = std::env::current_exe().expect("the test executable's path");
-    exe.parent().and_then(Path::parent).expect("<target>/<profile>/deps/<test>").to_path_buf()
-}
+#[path = "common/venv.rs"]
+mod venv;
 
-fn run(cmd: &mut Command) {
-    let shown = format!("{cmd:?}");
-    match cmd.status() {
-        Ok(s) if s.success() => {}
-        Ok(s) => panic!("{shown}: {s}"),
-        Err(e) => panic!("{shown}: could not start: {e}"),
-    }
-}
+use venv::{profile_dir, run};
 
 #[test]
 fn python_package_builds_from_source_and_passes_its_tests() {
@@ -34,17 +23,8 @@ fn python_package_builds_from_source_and_passes_its_tests() {
     let profile = profile_dir();
     let target = profile.parent().expect("<target>").to_path_buf();
     let venv = target.join("python-test-venv");
-    let bin = venv.join("bin");
-    if !bin.join("python").exists() {
-        run(Command::new("python3").args(["-m", "venv"]).arg(&venv));
-    }
-    // maturin's PEP 517 hook runs the `maturin` executable from PATH: the venv's.
-    let path = format!("{}:{}", bin.display(), std::env::var("PATH").unwrap_or_default());
-    let pip = |args: &[&str]| {
-        let mut c = Command::new(bin.join("python"));
-        c.args(["-m", "pip", "--disable-pip-version-check", "-q"]).args(args).env("PATH", &path);
-        c
-    };
+    let (bin, path) = venv::venv(&venv);
+    let pip = |args: &[&str]| venv::pip(&bin, &path, args);
     run(pip(&["install", "-r"]).arg(crate_dir.join("requirements-test.txt")));
     // The extension is built into this target directory, so a rebuild is incremental.
     run(pip(&["install", "--no-build-isolation", "--no-deps", "--force-reinstall"])
