@@ -30,6 +30,8 @@ pub struct EnvArgs<'a> {
     pub context: &'a str,
     /// Steps per episode.
     pub max_cycles: i64,
+    /// Append the direction to each agent's own landmark to its observation.
+    pub goal_direction: bool,
 }
 
 impl EnvArgs<'_> {
@@ -39,8 +41,14 @@ impl EnvArgs<'_> {
         let task = count("task", self.task)?;
         let context = OrderContext::parse(self.context).map_err(env_error)?;
         let max_cycles = count("max_cycles", self.max_cycles)?;
-        let scenario =
-            ScenarioParams { n_agents, beta: self.beta, context, episode_len: max_cycles, ..Default::default() };
+        let scenario = ScenarioParams {
+            n_agents,
+            beta: self.beta,
+            context,
+            episode_len: max_cycles,
+            goal_direction: self.goal_direction,
+            ..Default::default()
+        };
         let spelled = |key: &str| match key {
             "agents" => "n_agents".to_string(),
             "episode-len" => "max_cycles".to_string(),

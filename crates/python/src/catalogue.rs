@@ -28,13 +28,13 @@ pub fn split(n_agents: usize) -> PyResult<(Vec<usize>, Vec<usize>)> {
     Ok((s.train, s.test))
 }
 
-/// Length of one agent's observation for `n_agents` agents and `context`.
+/// Length of one agent's observation for `n_agents` agents, `context` and `goal_direction`.
 #[pyfunction]
-#[pyo3(signature = (n_agents=3, context="none"))]
-pub fn obs_dim(n_agents: usize, context: &str) -> PyResult<usize> {
+#[pyo3(signature = (n_agents=3, context="none", goal_direction=false))]
+pub fn obs_dim(n_agents: usize, context: &str, goal_direction: bool) -> PyResult<usize> {
     chrono_env::task::check_agents("n_agents", n_agents).map_err(env_error)?;
     let context = OrderContext::parse(context).map_err(env_error)?;
-    Ok(ScenarioParams { n_agents, context, ..Default::default() }.obs_dim())
+    Ok(ScenarioParams { n_agents, context, goal_direction, ..Default::default() }.obs_dim())
 }
 
 /// chrono's hand-written controller (`chrono rollout --policy scripted`): a PD law to each
@@ -57,7 +57,7 @@ impl ScriptedController {
     #[pyo3(signature = (task, n_agents=3, beta=1.0, context="none", reads_context=false))]
     fn new(task: i64, n_agents: i64, beta: f64, context: &str, reads_context: bool) -> PyResult<Self> {
         let max_cycles = chrono_env::scenario::EPISODE_LEN as i64;
-        let (cfg, t) = args::EnvArgs { task, n_agents, beta, context, max_cycles }.config()?;
+        let (cfg, t) = args::EnvArgs { task, n_agents, beta, context, max_cycles, goal_direction: false }.config()?;
         let (scenario, n_agents) = (cfg.scenario, cfg.scenario.n_agents);
         let policy = if reads_context {
             ScriptedPolicy::order_free(t, &scenario).map_err(env_error)?

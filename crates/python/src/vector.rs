@@ -60,7 +60,7 @@ impl VectorWorld {
     /// `num_envs` worlds of catalogue task `task`; world `e`'s resets come from ChaCha8 stream
     /// `e` of `seed` until `reset` reseeds them.
     #[new]
-    #[pyo3(signature = (num_envs, task, n_agents, beta, context, max_cycles, seed))]
+    #[pyo3(signature = (num_envs, task, n_agents, beta, context, max_cycles, seed, goal_direction=false))]
     #[allow(clippy::too_many_arguments)] // the Python constructor's arguments, one per parameter
     fn new(
         py: Python<'_>,
@@ -71,12 +71,13 @@ impl VectorWorld {
         context: &str,
         max_cycles: i64,
         seed: &Bound<'_, PyAny>,
+        goal_direction: bool,
     ) -> PyResult<Self> {
         let num_envs = args::count("num_envs", num_envs)?;
         if !(1..=MAX_ENVS).contains(&num_envs) {
             return Err(args::value_error(format!("num_envs = {num_envs}: must be between 1 and {MAX_ENVS}")));
         }
-        let (cfg, t) = EnvArgs { task, n_agents, beta, context, max_cycles }.config()?;
+        let (cfg, t) = EnvArgs { task, n_agents, beta, context, max_cycles, goal_direction }.config()?;
         let seed = args::seed("seed", seed)?;
         let mut batch = BatchEnv::new(&cfg, t, num_envs, seed).map_err(args::env_error)?;
         batch.keep_final_obs(true);
@@ -191,9 +192,9 @@ impl VectorWorld {
     }
 
     /// The constructor's arguments, for `pickle` and `copy` (the seed is in the state).
-    fn __getnewargs__(&self) -> (usize, usize, usize, f64, &'static str, usize, u64) {
+    fn __getnewargs__(&self) -> (usize, usize, usize, f64, &'static str, usize, u64, bool) {
         let sp = &self.batch.config().scenario;
-        (self.n_envs, self.task_index, self.n, sp.beta, sp.context.name(), sp.episode_len, 0)
+        (self.n_envs, self.task_index, self.n, sp.beta, sp.context.name(), sp.episode_len, 0, sp.goal_direction)
     }
 
     /// The batch's whole state (crate::pickled): a copy goes on bit for bit as this one.

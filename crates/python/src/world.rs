@@ -151,7 +151,7 @@ impl World {
     /// A world of catalogue task `task` for `n_agents` agents; `record` keeps the frames that
     /// `render_rgb` draws.
     #[new]
-    #[pyo3(signature = (task, n_agents, beta, context, max_cycles, record))]
+    #[pyo3(signature = (task, n_agents, beta, context, max_cycles, record, goal_direction=false))]
     fn new(
         py: Python<'_>,
         task: i64,
@@ -160,8 +160,9 @@ impl World {
         context: &str,
         max_cycles: i64,
         record: bool,
+        goal_direction: bool,
     ) -> PyResult<Self> {
-        let (cfg, t) = EnvArgs { task, n_agents, beta, context, max_cycles }.config()?;
+        let (cfg, t) = EnvArgs { task, n_agents, beta, context, max_cycles, goal_direction }.config()?;
         let env = cfg.init(t).map_err(args::env_error)?;
         let n = env.n_agents();
         Ok(World {
@@ -321,9 +322,17 @@ impl World {
     }
 
     /// The constructor's arguments, for `pickle` and `copy` (the current `max_cycles`).
-    fn __getnewargs__(&self) -> (usize, usize, f64, &'static str, usize, bool) {
+    fn __getnewargs__(&self) -> (usize, usize, f64, &'static str, usize, bool, bool) {
         let sp = &self.env.config().scenario;
-        (self.task_index, sp.n_agents, sp.beta, sp.context.name(), sp.episode_len, self.frames.is_some())
+        (
+            self.task_index,
+            sp.n_agents,
+            sp.beta,
+            sp.context.name(),
+            sp.episode_len,
+            self.frames.is_some(),
+            sp.goal_direction,
+        )
     }
 
     /// The world's whole state (crate::pickled): a copy goes on bit for bit as this world.

@@ -33,13 +33,16 @@ def assert_same(a, b):
 
 
 @pytest.mark.parametrize("copier", [lambda e: pickle.loads(pickle.dumps(e)), copy.deepcopy])
-@pytest.mark.parametrize("context", ["none", "inferred"])
-def test_a_copied_parallel_env_continues_as_the_original(copier, context):
-    env = chrono_marl.parallel_env(task=5, beta=3.0, context=context, max_cycles=6, render_mode="rgb_array")
+@pytest.mark.parametrize("context, goal", [("none", False), ("inferred", False), ("inferred", True)])
+def test_a_copied_parallel_env_continues_as_the_original(copier, context, goal):
+    env = chrono_marl.parallel_env(
+        task=5, beta=3.0, context=context, max_cycles=6, render_mode="rgb_array", goal_direction=goal
+    )
     env.reset(seed=13)
     run_parallel(env, np.random.default_rng(0), 4)
     twin = copier(env)
     assert twin.agents == env.agents and twin is not env
+    assert twin.observation_space("agent_0").shape == env.observation_space("agent_0").shape
     np.testing.assert_array_equal(twin.render(), env.render())
     a = run_parallel(env, np.random.default_rng(1), 20)
     b = run_parallel(twin, np.random.default_rng(1), 20)
@@ -59,9 +62,9 @@ def test_the_aec_env_and_a_fresh_env_copy():
     assert pickle.loads(pickle.dumps(fresh)).reset(seed=2)[0]["agent_0"].tolist() == fresh.reset(seed=2)[0]["agent_0"].tolist()
 
 
-@pytest.mark.parametrize("context", ["none", "oracle"])
-def test_a_copied_vector_env_continues_as_the_original(context):
-    vec = chrono_marl.vector_env(5, task=4, beta=3.0, context=context, max_cycles=5, seed=7)
+@pytest.mark.parametrize("context, goal", [("none", False), ("oracle", False), ("none", True)])
+def test_a_copied_vector_env_continues_as_the_original(context, goal):
+    vec = chrono_marl.vector_env(5, task=4, beta=3.0, context=context, max_cycles=5, seed=7, goal_direction=goal)
     vec.reset()
     rng = np.random.default_rng(2)
     for _ in range(3):

@@ -87,11 +87,13 @@ def test_steps_from_threads_run_side_by_side():
 def test_every_observation_option_equals_parallel_env_world_by_world():
     # The batched world and the single world step with one implementation: with a context, each
     # world of vector_env is a parallel_env reset from the same stream, through an episode's end.
-    for context in ["none", "oracle", "inferred"]:
+    for context, goal in [("none", False), ("oracle", False), ("inferred", False), ("none", True), ("inferred", True)]:
         seeds = [21, 22, 23]
-        vec = chrono_marl.vector_env(len(seeds), task=5, beta=3.0, context=context, max_cycles=6)
+        kw = dict(task=5, beta=3.0, context=context, max_cycles=6, goal_direction=goal)
+        vec = chrono_marl.vector_env(len(seeds), **kw)
         obs = vec.reset(seed=seeds)
-        envs = [chrono_marl.parallel_env(task=5, beta=3.0, context=context, max_cycles=6) for _ in seeds]
+        envs = [chrono_marl.parallel_env(**kw) for _ in seeds]
+        assert obs.shape[2] == chrono_marl.obs_dim(3, context, goal) == 17 + 2 * (context != "none") + 2 * goal
         singles = [env.reset(seed=s)[0] for env, s in zip(envs, seeds)]
         assert obs.shape[2] == envs[0].observation_space(envs[0].agents[0]).shape[0]
         rng = np.random.default_rng(5)

@@ -22,7 +22,9 @@ class ChronoParallelEnv(ParallelEnv):
     Agents are ``agent_0`` ... ``agent_{N-1}``. Observations are float32 ``(5N + 2,)`` vectors
     (own velocity, own position, every landmark and every other agent relative to the agent,
     one occupied flag per landmark), plus 2 floats with ``context="inferred"`` or ``"oracle"``
-    (the precedent's wait distance and whether it is known). Actions are float32 ``(2,)`` forces
+    (the precedent's wait distance and whether it is known), plus 2 with ``goal_direction=True``
+    (the direction to the agent's own landmark, sharp at the landmark: ``chrono rollout
+    --goal-direction``). Actions are float32 ``(2,)`` forces
     in [-1, 1]. Episodes end by truncation after ``max_cycles`` steps; nobody terminates.
 
     ``reset(seed=s)`` starts from the reset stream of ``chrono rollout --seed s``, and resets
@@ -45,11 +47,13 @@ class ChronoParallelEnv(ParallelEnv):
         context: str = "none",
         max_cycles: int = 25,
         render_mode: str | None = None,
+        goal_direction: bool = False,
     ):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode = {render_mode!r}: must be None or 'rgb_array'")
-        self._world = World(task, n_agents, beta, context, max_cycles, render_mode == "rgb_array")
+        self._world = World(task, n_agents, beta, context, max_cycles, render_mode == "rgb_array", goal_direction)
         self.task, self.n_agents, self.beta, self.context = task, n_agents, beta, context
+        self.goal_direction = goal_direction
         #: Steps per episode; a new value takes effect at the next reset.
         self.max_cycles = max_cycles
         self.render_mode = render_mode
@@ -107,7 +111,7 @@ class ChronoParallelEnv(ParallelEnv):
 
 def parallel_env(**kwargs) -> ChronoParallelEnv:
     """A :class:`ChronoParallelEnv`: ``parallel_env(task=0, n_agents=3, beta=1.0,
-    context="none", max_cycles=25, render_mode=None)``."""
+    context="none", max_cycles=25, render_mode=None, goal_direction=False)``."""
     return ChronoParallelEnv(**kwargs)
 
 

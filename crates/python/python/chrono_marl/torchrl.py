@@ -45,7 +45,7 @@ class ChronoEnv(EnvBase):
     """``num_envs`` chrono worlds of one task as one batched TorchRL env (see the module doc).
 
     ``ChronoEnv(num_envs, task=0, n_agents=3, beta=1.0, context="none", max_cycles=25,
-    seed=0)``: the arguments of :func:`chrono_marl.vector_env`. ``set_seed(s)`` makes the next
+    seed=0, goal_direction=False)``: the arguments of :func:`chrono_marl.vector_env`. ``set_seed(s)`` makes the next
     ``reset`` reseed the worlds (world ``e`` from ChaCha8 stream ``e`` of ``s``, as
     ``vector_env.reset(seed=s)``). All worlds share one clock: a reset asked for only some of
     them (``_reset`` partly true) is a ``ValueError``; after the step that ends an episode,
@@ -64,12 +64,20 @@ class ChronoEnv(EnvBase):
         max_cycles: int = 25,
         seed: int = 0,
         device="cpu",
+        goal_direction: bool = False,
     ):
         if torch.device(device).type != "cpu":
             raise ValueError(f"device: chrono's worlds step on the CPU, got {device!r}")
         super().__init__(device="cpu", batch_size=torch.Size([num_envs]))
         self._vec = VectorEnv(
-            num_envs, task=task, n_agents=n_agents, beta=beta, context=context, max_cycles=max_cycles, seed=seed
+            num_envs,
+            task=task,
+            n_agents=n_agents,
+            beta=beta,
+            context=context,
+            max_cycles=max_cycles,
+            seed=seed,
+            goal_direction=goal_direction,
         )
         self.num_envs, self.n_agents, self.max_cycles = num_envs, n_agents, max_cycles
         self.task, self.beta, self.context = task, beta, context
@@ -162,6 +170,7 @@ class ChronoTaskConfig:
     beta: float = 1.0
     context: str = "none"
     max_cycles: int = 25
+    goal_direction: bool = False
 
 
 def task_config(config: dict | None = None) -> dict:

@@ -28,8 +28,8 @@ class VectorEnv:
       gives world ``e`` the reset stream of ``chrono rollout --seed s_e``.
     - ``step`` releases the GIL while the worlds step (other Python threads run meanwhile).
     - Every observation option of :func:`chrono_marl.parallel_env` (``context="none"``,
-      ``"inferred"``, ``"oracle"``): the batched world steps with the single world's step, so each
-      world equals a ``parallel_env`` reset from the same stream.
+      ``"inferred"``, ``"oracle"``; ``goal_direction``): the batched world steps with the single
+      world's step, so each world equals a ``parallel_env`` reset from the same stream.
     """
 
     def __init__(
@@ -41,8 +41,10 @@ class VectorEnv:
         context: str = "none",
         max_cycles: int = 25,
         seed: int = 0,
+        goal_direction: bool = False,
     ):
-        self._world = VectorWorld(num_envs, task, n_agents, beta, context, max_cycles, seed)
+        self._world = VectorWorld(num_envs, task, n_agents, beta, context, max_cycles, seed, goal_direction)
+        self.goal_direction = goal_direction
         self.num_envs, self.n_agents, self.task, self.beta, self.max_cycles = num_envs, n_agents, task, beta, max_cycles
         d = self._world.obs_dim
         self.obs_dim = d
@@ -75,5 +77,5 @@ class VectorEnv:
 
 def vector_env(num_envs: int, **kwargs) -> VectorEnv:
     """A :class:`VectorEnv`: ``vector_env(num_envs, task=0, n_agents=3, beta=1.0,
-    context="none", max_cycles=25, seed=0)``."""
+    context="none", max_cycles=25, seed=0, goal_direction=False)``."""
     return VectorEnv(num_envs, **kwargs)
