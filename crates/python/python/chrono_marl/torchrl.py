@@ -40,6 +40,13 @@ from .vector import VectorEnv
 
 GROUP = "agents"
 
+# tensordict's constructor without its per-entry checks (shapes, devices, keys), which the
+# tensors built here pass by construction: at 1,024 worlds the checks were a fifth of a step
+# (docs/experiments/how-fast-is-chrono-through-python-rl-clients.md). `_new_unsafe` is
+# tensordict's own fast path, used inside tensordict and TorchRL; the public constructor where
+# a version lacks it.
+_tensordict = getattr(TensorDict, "_new_unsafe", TensorDict)
+
 
 class ChronoEnv(EnvBase):
     """``num_envs`` chrono worlds of one task as one batched TorchRL env (see the module doc).
@@ -110,10 +117,12 @@ class ChronoEnv(EnvBase):
         if reward is not None:
             agents["reward"] = reward
         flag = torch.full((e, 1), done, dtype=torch.bool)
-        # On the env's device already, so EnvBase.step's move to it is a no-op.
-        return TensorDict(
+        # On the env's device already, so EnvBase.step's move to it is a no-op. The tensors are
+        # made here with the shapes, dtype and device of the specs, so the checks of the public
+        # constructor are skipped where tensordict offers it (`_new_unsafe`).
+        return _tensordict(
             {
-                GROUP: TensorDict(agents, batch_size=(e, n), device=self.device),
+                GROUP: _tensordict(agents, batch_size=(e, n), device=self.device),
                 "done": flag,
                 "terminated": torch.zeros((e, 1), dtype=torch.bool),
                 "truncated": flag.clone(),
