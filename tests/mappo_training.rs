@@ -59,13 +59,15 @@ fn same_seed_same_bits_other_seed_other_bits() {
     assert_eq!((restored.iterations(), restored.updates(), restored.adam().step), (3, 12, 12));
 }
 
-/// The update on several threads gives the bits of one: each minibatch's chunks are the same
-/// whatever the thread count, and their gradients and sums are added in chunk order.
+/// The rollout and the update on several threads give the bits of one: the actor's forward
+/// and each minibatch are cut into the same chunks whatever the thread count, and what the
+/// chunks give is put together in chunk order.
 #[test]
 fn any_thread_count_gives_the_same_bits() {
     one_thread();
-    // 32 worlds x 25 steps in 2 minibatches: 400 world-steps, 4 chunks each.
-    let cfg = |threads| MappoConfig { envs: 32, hidden: 16, epochs: 2, minibatches: 2, threads, ..Default::default() };
+    // 160 worlds: the rollout's forward in chunks of 64, 64 and 32 worlds; x 25 steps in 2
+    // minibatches: 2,000 world-steps, 16 chunks each.
+    let cfg = |threads| MappoConfig { envs: 160, hidden: 16, epochs: 2, minibatches: 2, threads, ..Default::default() };
     let (one, r1) = train(&cfg(1), 9, 3);
     for threads in [2, 3, 0] {
         let (many, r) = train(&cfg(threads), 9, 3);

@@ -7,6 +7,7 @@ use chrono_env::{BatchPolicy, Policy, ACT_DIM};
 use chrono_nn::{standard_normal_pair, Act, ParamLayout, StackedMlp};
 use rand_chacha::ChaCha8Rng;
 
+use crate::deal::deal;
 use crate::error::{Error, Result};
 use crate::layout::{actor_in, ix};
 use crate::losses::gaussian_logp;
@@ -34,6 +35,11 @@ pub(crate) fn actor_rows(joint: &[f32], n: usize, d: usize, x: &mut [f32]) {
     }
 }
 
+/// Worlds per chunk of the actor's forward while acting: 4 chunks at the preset's 256 worlds,
+/// dealt evenly over 2 or 4 threads; larger chunks leave a thread idle, smaller ones pay
+/// candle's per-call overhead more often.
+const FORWARD_CHUNK_WORLDS: usize = 64;
+
 /// The actor's weights and buffers. Stochastic (sampling) or deterministic (the mean).
 pub struct GaussianActor {
     net: StackedMlp,
@@ -56,6 +62,9 @@ pub struct GaussianActor {
     pub(crate) logp: Vec<f32>,
     /// The first internal fault met while acting (the traits cannot return one).
     pub(crate) fault: Option<Error>,
+    /// Threads the forward's chunks are computed on (`mappo.threads` while collecting; 1 to
+    /// evaluate and play).
+    pub(crate) threads: usize,
 }
 
 impl GaussianActor {
@@ -83,6 +92,7 @@ impl GaussianActor {
             sampled: Vec::new(),
             logp: Vec::new(),
             fault: None,
+            threads: 1,
         })
     }
 
@@ -101,12 +111,23 @@ impl GaussianActor {
         &self.x
     }
 
-    /// Means `[rows, 2]` of the actor-input rows `x` into `self.mean`.
+    /// Means `[rows, 2]` of the actor-input rows `x` into `self.mean`: in chunks of
+    /// [`FORWARD_CHUNK_WORLDS`] worlds, dealt round-robin over `self.threads` threads. A row's
+    /// mean does not depend on the chunk it is computed in (each output is one dot product per
+    /// layer in the kernel's fixed order), so neither the chunks nor the thread count move a bit.
     fn forward(&mut self, rows: usize) -> Result<()> {
         let a_in = actor_in(self.n, self.d);
-        let x = Tensor::from_slice(&self.x[..rows * a_in], (1, rows, a_in), &Device::Cpu)?;
-        let out = self.net.forward(&x, Act::Identity)?;
-        self.mean = out.out.flatten_all()?.to_vec1::<f32>()?;
+        let per = FORWARD_CHUNK_WORLDS * self.n;
+        let chunks: Vec<&[f32]> = self.x[..rows * a_in].chunks(per * a_in).collect();
+        let net = &self.net;
+        let means = deal(self.threads, &chunks, |x: &&[f32]| -> Result<Vec<f32>> {
+            let t = Tensor::from_slice(x, (1, x.len() / a_in, a_in), &Device::Cpu)?;
+            Ok(net.forward(&t, Act::Identity)?.out.flatten_all()?.to_vec1::<f32>()?)
+        })?;
+        self.mean.clear();
+        for m in means {
+            self.mean.extend(m);
+        }
         Ok(())
     }
 

@@ -5,6 +5,7 @@
 //! chrono's batched world, and cleanrl's `ppo_continuous_action.py` for the Gaussian actor;
 //! each field says which.
 
+use chrono_env::ACT_DIM;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{check, Result};
@@ -238,11 +239,44 @@ impl MappoConfig {
     pub fn env_steps_per_iteration(&self) -> u64 {
         (self.envs * self.rollout_steps) as u64
     }
+
+    /// Floating-point operations (2 per multiply-add) of the matrix products of one iteration
+    /// of `n_agents` agents with `obs_dim` observation floats each: the actor's forward on every
+    /// agent row of the rollout, the value's forward on every world-step (the old values), and
+    /// in each epoch the forward and the parameter backward of both networks on all of them.
+    /// The backward of a 3-layer MLP with inputs `a`, hidden `h` and outputs `o` is `a h + 2 h^2
+    /// + 2 h o` multiply-adds per row (no input gradient for the first layer,
+    /// `chrono_nn::StackedMlp::backward_params`). Not counted: the values of the final and last
+    /// states (2 x `envs` rows at 25-step episodes, under 1%), biases and activations. The
+    /// arithmetic the speed of an iteration is measured against (`cargo bench -p chrono-mappo`).
+    pub fn matmul_flops_per_iteration(&self, n_agents: usize, obs_dim: usize) -> u64 {
+        let (n, h) = (n_agents as u64, self.hidden as u64);
+        let fwd = |a: u64, o: u64| a * h + h * h + h * o;
+        let bwd = |a: u64, o: u64| a * h + 2 * h * h + 2 * h * o;
+        let (actor_in, value_in) = (crate::layout::actor_in(n_agents, obs_dim) as u64, n * obs_dim as u64);
+        let act = ACT_DIM as u64;
+        let steps = self.env_steps_per_iteration();
+        let rollout = steps * n * fwd(actor_in, act) + steps * fwd(value_in, n);
+        let epoch =
+            steps * n * (fwd(actor_in, act) + bwd(actor_in, act)) + steps * (fwd(value_in, n) + bwd(value_in, n));
+        2 * (rollout + self.epochs as u64 * epoch)
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_iteration_of_the_preset_is_0_57_mflop_per_env_step() {
+        // N = 3, 17 floats: actor 20-64-64-2 (5,504 multiply-adds forward, 9,728 backward),
+        // value 51-64-64-3 (7,552 and 11,840); per env step 3 x 5,504 + 7,552 to act and get
+        // the old values, and 4 epochs of 3 x 15,232 + 19,392.
+        let cfg = MappoConfig { envs: 256, ..Default::default() };
+        let per_step = cfg.matmul_flops_per_iteration(3, 17) / cfg.env_steps_per_iteration();
+        assert_eq!(per_step, 2 * (3 * 5_504 + 7_552 + 4 * (3 * 15_232 + 19_392)));
+        assert_eq!(per_step, 568_832);
+    }
 
     #[test]
     fn defaults_are_valid_and_toml_is_strict_kebab_case() {

@@ -9,6 +9,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::actor::{joint_rows, GaussianActor};
 use crate::config::{MappoConfig, ValueNorm};
+use crate::deal::{deal, thread_count};
 use crate::error::{Error, Result};
 use crate::gae::gae;
 use crate::layout::{actor_in, ix, layout};
@@ -315,13 +316,12 @@ impl Mappo {
         let rows = joint.len() / nd;
         let dev = Device::Cpu;
         let net = StackedMlp::from_flat_stack(&self.layout, &self.params, ix::VALUE, 1, &dev)?;
-        let mut out = Vec::with_capacity(rows * self.layout.n_agents);
-        for r0 in (0..rows).step_by(4 * CHUNK_ROWS) {
-            let m = (4 * CHUNK_ROWS).min(rows - r0);
-            let x = Tensor::from_slice(&joint[r0 * nd..(r0 + m) * nd], (1, m, nd), &dev)?;
-            out.extend(net.forward(&x, Act::Identity)?.out.flatten_all()?.to_vec1::<f32>()?);
-        }
-        Ok(out)
+        let chunks: Vec<&[f32]> = joint[..rows * nd].chunks(4 * CHUNK_ROWS * nd).collect();
+        let parts = deal(thread_count(self.cfg.threads), &chunks, |x: &&[f32]| -> Result<Vec<f32>> {
+            let x = Tensor::from_slice(x, (1, x.len() / nd, nd), &dev)?;
+            Ok(net.forward(&x, Act::Identity)?.out.flatten_all()?.to_vec1::<f32>()?)
+        })?;
+        Ok(parts.concat())
     }
 
     fn check_env(&self, env: &BatchEnv) -> Result<()> {
@@ -360,6 +360,7 @@ impl Mappo {
         // The rollout's observations update the statistics as they come (Stable-Baselines3's
         // `VecNormalize`), so the first rollout is already normalized by its own first step.
         actor.learn_norm = true;
+        actor.threads = thread_count(self.cfg.threads);
         let mut col = Collector { actor, buf: RolloutBuffer::new(n, d, ne, t_len, self.cfg.reward) };
         col.buf.clear();
         let ro_stats = ro.run(env, t_len, &mut col, &mut Record, policy_rng);
@@ -509,7 +510,7 @@ impl Mappo {
         // and everything they give is summed here in chunk order and, within a chunk, row by
         // row as one thread would: the same bits for any `mappo.threads`.
         let parts: Vec<&[u32]> = idx.chunks(CHUNK_ROWS).collect();
-        for out in self.chunk_grads_all(&ctx, &parts)? {
+        for out in deal(thread_count(self.cfg.threads), &parts, |p| self.chunk_grads(&ctx, p))? {
             if let Some(g) = &out.actor {
                 self.accumulate(ix::ACTOR, g)?;
             }
@@ -561,36 +562,6 @@ impl Mappo {
         self.adam.step = t;
         self.updates += 1;
         Ok(s)
-    }
-
-    /// Every chunk's gradients, in chunk order: on this thread, or split into contiguous runs
-    /// of chunks over `mappo.threads` threads (0: one per core).
-    fn chunk_grads_all(&self, ctx: &ChunkCtx<'_>, parts: &[&[u32]]) -> Result<Vec<ChunkOut>> {
-        let threads = match self.cfg.threads {
-            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-            t => t,
-        }
-        .min(parts.len())
-        .max(1);
-        if threads == 1 {
-            return parts.iter().map(|p| self.chunk_grads(ctx, p)).collect();
-        }
-        let per = parts.len().div_ceil(threads);
-        let runs: Vec<Result<Vec<ChunkOut>>> = std::thread::scope(|scope| {
-            let handles: Vec<_> = parts
-                .chunks(per)
-                .map(|run| scope.spawn(move || run.iter().map(|p| self.chunk_grads(ctx, p)).collect()))
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| h.join().unwrap_or_else(|_| Err(Error::Thread("an update thread panicked"))))
-                .collect()
-        });
-        let mut out = Vec::with_capacity(parts.len());
-        for run in runs {
-            out.extend(run?);
-        }
-        Ok(out)
     }
 
     /// One chunk of a minibatch: the actor's and the value's parameter gradients on the

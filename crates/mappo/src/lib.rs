@@ -20,6 +20,7 @@
 
 pub mod actor;
 pub mod config;
+mod deal;
 pub mod error;
 pub mod evaluate;
 pub mod gae;
