@@ -221,7 +221,12 @@ fn pretrain_then_eval_end_to_end() {
     assert!(csv_path.ends_with("eval-task5.csv"));
 
     // RANDOM baseline, and a policy rollout of the fine-tuned checkpoint.
-    w(&["eval", "--task", "4", "--init", "random", "--episodes", "2", "--eval-every", "1", "--config", "meta.toml"]);
+    let random = "eval --task 4 --init random --episodes 2 --eval-every 1 --config meta.toml";
+    let o = w(&random.split(' ').collect::<Vec<_>>());
+    // The baseline and the uniform-random-actions reference never share the bare word "random".
+    let (out, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert!(out.starts_with("fine-tuned random weights (the RANDOM baseline) on task 4"), "{out}");
+    assert!(err.contains(", random actions -") && !err.contains(", random -"), "{err}");
     let ck = runs.iter().find(|r| r.to_string_lossy().contains("meta")).unwrap().join("checkpoint.safetensors");
     let o = w(&["rollout", "--task", "4", "--seed", "1", "--policy", ck.to_str().unwrap(), "--out", "t.csv"]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("mean team return"));

@@ -102,6 +102,7 @@ pub fn run(a: Args) -> Result<()> {
         }
     };
     let dir = &outcome.dir;
+    let from = outcome.source_label().to_string();
     match outcome.ending {
         None => Ok(()),
         Some(Ending::Stopped { signal, done, saved }) => {
@@ -111,7 +112,7 @@ pub fn run(a: Args) -> Result<()> {
         Some(Ending::Finished { last, secs, .. }) => {
             println!(
                 "fine-tuned {} on task {} for {} {} ({} env steps, {} updates) in {secs:.1} s: eval return {:.2} +- {:.2} {}; {}",
-                outcome.source,
+                from,
                 outcome.task,
                 last.episodes,
                 outcome.unit.name(),

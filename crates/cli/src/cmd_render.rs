@@ -68,8 +68,8 @@ pub fn run(a: Args) -> Result<()> {
     let (mut env_rng, mut policy_rng) = rollout_rngs(a.seed);
     let mut ep = Episode::record(&mut env, &mut policy, &mut env_rng, &mut policy_rng)
         .with_context(|| format!("task {} with the {} policy, seed {}", a.task, a.policy, a.seed))?;
-    let order: Vec<String> = ep.task.order().iter().map(|i| i.to_string()).collect();
-    ep.title = format!("task {} (order {}) · {} · seed {}", a.task, order.join("\u{2192}"), a.policy, a.seed);
+    ep.title =
+        format!("task {} (order {}) · {} · seed {}", a.task, chrono_render::order_text(&ep.task), a.policy, a.seed);
     let bytes = match format {
         Format::Svg => chrono_render::render_svg(&ep, &style).into_bytes(),
         Format::Gif => chrono_render::encode_gif(&ep, &style).context("--out: GIF")?,

@@ -277,7 +277,8 @@ impl World {
     }
 
     /// The current step as an RGB image, uint8 `(height, width, 3)`: chrono's raster renderer
-    /// (the same picture as a frame of `chrono render --out x.gif`), with the trails so far.
+    /// (the same picture as a frame of `chrono render --out x.gif`), with the trails so far;
+    /// landmark `i` carries the number `i`, as `order` and the title count the agents.
     fn render_rgb<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray3<u8>>> {
         let Some(frames) = self.frames.as_ref() else {
             return Err(PyRuntimeError::new_err("render: this world was built without recording (render_mode=None)"));
@@ -292,7 +293,7 @@ impl World {
             agent_radius: cfg.world.agent_radius,
             episode_len: cfg.scenario.episode_len,
             frames: frames.clone(),
-            title: format!("task {} \u{b7} order {:?}", self.task_index, self.env.task().order()),
+            title: format!("task {} \u{b7} order {}", self.task_index, chrono_render::order_text(self.env.task())),
         };
         let (w, h, rgb) = chrono_render::render_last_frame_rgb(&ep, &Style::default())
             .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;

@@ -45,6 +45,13 @@ impl Frame {
     }
 }
 
+/// The order as the picture numbers it: the agents' indices (0 to N-1, the numbers their
+/// landmarks carry and `chrono tasks` lists) joined by arrows, e.g. `"2→0→1"` for task 4 of 3
+/// agents. Titles use it so that a number in the title and on a landmark is the same agent.
+pub fn order_text(task: &Task) -> String {
+    task.order().iter().map(|a| a.to_string()).collect::<Vec<_>>().join("\u{2192}")
+}
+
 /// One episode to draw: its task, the frames, and a title line.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Episode {

@@ -1,10 +1,11 @@
 //! chrono-render: draws one episode of the chronological particle world.
 //!
-//! The 2x2 arena, the landmarks numbered by their place in the order and coloured like their
-//! agent (as in the paper's Figure 1), the agents as discs of their radius (0.15 m) with their
-//! trails, a red outline on agents that overlap another, a dashed ring on agents that are closer
-//! to their landmark than their precedent is to its own (the order penalty is active), and the
-//! step and the running team return.
+//! The 2x2 arena, the landmarks coloured like their agent (as in the paper's Figure 1) and
+//! numbered like it, 0 to N-1 (the numbers of the order in a title, [`order_text`], and of
+//! `chrono tasks`), a legend with the order in those numbers from first to last, the agents as
+//! discs of their radius (0.15 m) with their trails, a red outline on agents that overlap
+//! another, a dashed ring on agents that are closer to their landmark than their precedent is to
+//! its own (the order penalty is active), and the step and the running team return.
 //!
 //! Record an [`Episode`] with the [`Recorder`] observer of the one rollout loop (or
 //! [`Episode::record`]), then [`render_svg`] (an animated SVG, SMIL, self-contained; its still
@@ -32,7 +33,7 @@ mod scene;
 pub mod style;
 pub mod svg;
 
-pub use episode::{Episode, Frame, Recorder};
+pub use episode::{order_text, Episode, Frame, Recorder};
 pub use error::RenderError;
 pub use raster::{encode_gif, render_frames_rgb, render_gif, render_last_frame_rgb};
 pub use style::{Rgb, Style, PALETTE};

@@ -225,9 +225,10 @@ pub(crate) fn build(ep: &Episode, style: &Style) -> Scene {
     statics.push(legend_label(MARGIN * u, "order"));
     let order = ep.task.order();
     let r_key = 8.0 * u;
+    // The order from first to last, each agent as the number its landmark carries.
     for (k, &agent) in order.iter().enumerate() {
         let cx = MARGIN * u + 44.0 * u + k as f64 * (2.0 * r_key + 5.0 * u);
-        statics.extend(numbered_disc(cx, legend_y, r_key, color(agent), k + 1, 10.0 * u, u));
+        statics.extend(numbered_disc(cx, legend_y, r_key, color(agent), agent, 10.0 * u, u));
     }
     let key_r = 7.0 * u;
     let cx = width - 196.0 * u;
@@ -321,13 +322,14 @@ pub(crate) fn build(ep: &Episode, style: &Style) -> Scene {
         })
         .collect();
 
-    // Landmarks, numbered by their place in the order, in their agent's colour.
+    // Landmarks in their agent's colour, numbered like their agent (0 to N-1): the numbers of
+    // the order in the title and the legend, so a title's "2→0→1" reads off the picture.
     let s0 = ep.frames.first().map(|f| f.state);
     let mut overlay = Vec::new();
     if let Some(s) = s0 {
         for k in 0..n {
             let (cx, cy) = (view.x(s.lx[k]), view.y(s.ly[k]));
-            overlay.extend(numbered_disc(cx, cy, r_land, color(k), ep.task.rank(k) + 1, 12.0 * u, u));
+            overlay.extend(numbered_disc(cx, cy, r_land, color(k), k, 12.0 * u, u));
         }
     }
 
@@ -369,4 +371,38 @@ fn numbered_disc(cx: f64, cy: f64, r: f64, c: Rgb, number: usize, text_size: f64
             centred: true,
         },
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::episode::order_text;
+    use crate::testutil::scripted;
+
+    /// The numbers drawn in bold discs of `shapes` (the legend's and the landmarks'), in order.
+    fn disc_numbers(shapes: &[Shape]) -> Vec<String> {
+        shapes
+            .iter()
+            .filter_map(|s| match s {
+                Shape::Text { text, bold: true, .. } => Some(text.clone()),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// One numbering: the title's order (`order_text`), the legend's order and the landmarks'
+    /// numbers all count the agents 0 to N-1, landmark `k` carrying `k`, so that the title read
+    /// left to right names the landmarks to visit.
+    #[test]
+    fn title_legend_and_landmarks_number_the_agents_alike() {
+        for (n, task) in [(3, 4), (4, 18), (5, 7)] {
+            let ep = scripted(n, task, 1);
+            let sc = build(&ep, &Style::default());
+            let legend = disc_numbers(&sc.statics);
+            assert_eq!(legend.join("\u{2192}"), order_text(&ep.task), "n {n} task {task}: legend = title's order");
+            let landmarks: Vec<String> = (0..n).map(|k| k.to_string()).collect();
+            assert_eq!(disc_numbers(&sc.overlay), landmarks, "n {n} task {task}: landmark k carries k");
+        }
+        assert_eq!(order_text(&chrono_env::Task::from_index(3, 4).unwrap()), "2\u{2192}0\u{2192}1");
+    }
 }

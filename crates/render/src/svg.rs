@@ -5,7 +5,7 @@
 //! overrides these from time 0, so a browser starts at frame 0.
 use std::fmt::Write;
 
-use crate::episode::Episode;
+use crate::episode::{order_text, Episode};
 use crate::scene::{self, Anchor, Scene, Shape, Stroke};
 use crate::style::Style;
 
@@ -27,11 +27,11 @@ pub fn render_svg(ep: &Episode, style: &Style) -> String {
     let _ = writeln!(out, "<title>{}</title>", escape(&title));
     let _ = writeln!(
         out,
-        "<desc>{} agents, order {:?}, {} frames at {} s per step. Landmarks are numbered by their place in the \
-         order; a red outline marks an agent overlapping another, a dashed ring an agent closer to its landmark \
+        "<desc>{} agents, order {}, {} frames at {} s per step. Each landmark carries its agent's number and \
+         colour; a red outline marks an agent overlapping another, a dashed ring an agent closer to its landmark \
          than its precedent is to its own.</desc>",
         ep.n_agents(),
-        ep.task.order(),
+        order_text(&ep.task),
         sc.frames.len(),
         fmt(sc.step_seconds)
     );
@@ -287,14 +287,15 @@ mod tests {
             let land = group(&doc, "landmarks");
             assert_eq!(land.matches("<circle").count(), n);
             let order = ep.task.order();
-            for (rank, &agent) in order.iter().enumerate() {
+            for &agent in &order {
                 let color = Style::default().palette[agent].hex();
-                // The disc of agent `agent`'s landmark is in its colour and holds its place.
+                // The disc of agent `agent`'s landmark is in its colour and holds its number.
                 let at = land.find(&format!(r#"fill="{color}""#)).expect("landmark in its agent's colour");
-                let label = format!(">{}</text>", rank + 1);
+                let label = format!(">{agent}</text>");
                 let next = land[at..].find(&label).expect("numbered");
-                assert!(!land[at..at + next].contains("</text>"), "number {} right after its disc", rank + 1);
+                assert!(!land[at..at + next].contains("</text>"), "number {agent} right after its disc");
             }
+            assert!(doc.contains(&format!("order {},", order_text(&ep.task))), "the description's order");
         }
     }
 

@@ -36,6 +36,14 @@ pub enum Start {
 /// The first line of a fine-tuning run's config.toml, naming where it started.
 const SOURCE_LINE: &str = "# fine-tuning from ";
 
+/// The source [`Start::Random`] records after [`SOURCE_LINE`] (part of the pinned config.toml,
+/// so it stays as it is; [`Outcome::source_label`] is what a reader sees).
+const RANDOM_SOURCE: &str = "random";
+
+/// How a status line names a run started from [`Start::Random`]: the paper's RANDOM baseline,
+/// said so, since the references beside it include uniform random actions.
+const RANDOM_SOURCE_LABEL: &str = "random weights (the RANDOM baseline)";
+
 impl Start {
     /// The newest training run's checkpoint under `runs/` (by modification time), when no
     /// start is named; a usage error saying what to do when there is none.
@@ -79,7 +87,7 @@ impl Start {
     fn source(&self) -> String {
         match self {
             Start::Checkpoint(p) => p.display().to_string(),
-            Start::Random => "random".into(),
+            Start::Random => RANDOM_SOURCE.into(),
         }
     }
 
@@ -129,6 +137,18 @@ pub struct Outcome {
     pub unit: Unit,
     /// How it ended; `None` when a resumed run had already finished.
     pub ending: Option<Ending>,
+}
+
+impl Outcome {
+    /// Where it started, for a status line: the checkpoint, or "random weights (the RANDOM
+    /// baseline)" for [`Start::Random`].
+    pub fn source_label(&self) -> &str {
+        if self.source == RANDOM_SOURCE {
+            RANDOM_SOURCE_LABEL
+        } else {
+            &self.source
+        }
+    }
 }
 
 fn spec(r: &Resolved, obs_dim: usize) -> state::Spec<'_, TrainState> {

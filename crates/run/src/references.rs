@@ -20,6 +20,15 @@ pub enum References {
     Stopped(i32),
 }
 
+/// A reference's name in the line [`write`] returns: its policy id, but uniform random actions
+/// say so, so that they do not read as the RANDOM baseline (fine-tuned from random init).
+fn line_label(name: &PolicyName) -> String {
+    match name {
+        PolicyName::Random => "random actions".into(),
+        other => other.name(),
+    }
+}
+
 /// Evaluate the reference policies with `planner`'s budget on `tasks` (each policy task by
 /// task, the summaries pooled) and write `dir/references.csv`.
 ///
@@ -63,7 +72,7 @@ pub fn write(
         let s = chrono_meta::stats::pool(&summaries, chrono_meta::stats::Quantile::Table)
             .map_err(chrono_meta::Error::from)?;
         text.push_str(&format!("{},{:?},{:?},{:?},{}\n", name.name(), s.mean, s.ci95, s.std, s.n));
-        line.push(format!("{} {:.2}", name.name(), s.mean));
+        line.push(format!("{} {:.2}", line_label(name), s.mean));
     }
     env.set_task(keep)?;
     write_owned(&dir.join(REFERENCES), text.as_bytes(), "run directory")?;

@@ -90,7 +90,11 @@ class ChronoParallelEnv(ParallelEnv):
         return obs, rewards, terminations, truncations, infos
 
     def render(self):
-        """The current step as an RGB uint8 ``(height, width, 3)`` image (``render_mode="rgb_array"``)."""
+        """The current step as an RGB uint8 ``(height, width, 3)`` image (``render_mode="rgb_array"``).
+
+        Landmark ``i`` is drawn in ``agent_i``'s colour with the number ``i``, and the title gives
+        ``order`` in the same numbers (``order 2→0→1`` for task 4 of 3 agents).
+        """
         if self.render_mode is None:
             gymnasium.logger.warn("render() without a render_mode: build the env with render_mode='rgb_array'")
             return None
