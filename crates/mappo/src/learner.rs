@@ -111,10 +111,12 @@ struct ChunkCtx<'a> {
 /// One chunk's gradients and each row's contributions, summed by the caller in row order.
 #[derive(Default)]
 struct ChunkOut {
-    /// The actor's parameter gradients (none while the actor is held).
-    actor: Option<[Tensor; 6]>,
+    /// The actor's parameter gradients, its six tensors flat in spec order (none while the
+    /// actor is held). Flattened in the chunk, on its thread: copying them out of candle's
+    /// tensors was the largest part of the serial sum.
+    actor: Option<Vec<f32>>,
     /// The value's (always there once the chunk is computed).
-    value: Option<[Tensor; 6]>,
+    value: Option<Vec<f32>>,
     /// Per actor row: its loss term, its KL term, and its log-std gradient unless clipped.
     rows_actor: Vec<(f64, f64, Option<[f64; ACT_DIM]>)>,
     /// Rows whose ratio left the clip range.
@@ -612,7 +614,7 @@ impl Mappo {
                 }
             }
             let g = ctx.actor.backward_params(&x, &f, &Tensor::from_vec(dmu, (1, m * n, ACT_DIM), &dev)?)?;
-            out.actor = Some(g);
+            out.actor = Some(flat(&g)?);
         }
         // The value on the same world-steps: one output per agent.
         let x = Tensor::from_slice(&xv, (1, m, nd), &dev)?;
@@ -627,28 +629,37 @@ impl Mappo {
                 dv[j * n + i] = (g * ctx.scale) as f32;
             }
         }
-        out.value = Some(ctx.value.backward_params(&x, &f, &Tensor::from_vec(dv, (1, m, n), &dev)?)?);
+        out.value = Some(flat(&ctx.value.backward_params(&x, &f, &Tensor::from_vec(dv, (1, m, n), &dev)?)?)?);
         Ok(out)
     }
 
-    /// Add the six gradient tensors of the MLP whose first spec is `first` into `self.grads`.
-    fn accumulate(&mut self, first: usize, grads: &[Tensor; 6]) -> Result<()> {
-        for (k, g) in grads.iter().enumerate() {
-            let s = &self.layout.specs[first + k];
-            let v = g.flatten_all()?.to_vec1::<f32>()?;
-            if v.len() != s.len {
-                return Err(Error::Mismatch {
-                    what: "gradient tensor",
-                    expected: s.len.to_string(),
-                    got: v.len().to_string(),
-                });
-            }
-            for (dst, x) in self.grads[s.offset..s.offset + s.len].iter_mut().zip(v) {
-                *dst += x;
-            }
+    /// Add the flat gradients ([`flat`]) of the MLP whose first spec is `first` into its slice
+    /// of `self.grads`.
+    fn accumulate(&mut self, first: usize, grads: &[f32]) -> Result<()> {
+        let (lo, last) = (self.layout.specs[first].offset, &self.layout.specs[first + 5]);
+        let len = last.offset + last.len - lo;
+        if grads.len() != len {
+            return Err(Error::Mismatch {
+                what: "gradient tensors",
+                expected: len.to_string(),
+                got: grads.len().to_string(),
+            });
+        }
+        for (dst, x) in self.grads[lo..lo + len].iter_mut().zip(grads) {
+            *dst += x;
         }
         Ok(())
     }
+}
+
+/// A network's six parameter gradients (`StackedMlp::backward_params`' spec order) as one
+/// flat vector, the layout of its slice of the parameters.
+fn flat(grads: &[Tensor; 6]) -> Result<Vec<f32>> {
+    let mut v = Vec::with_capacity(grads.iter().map(|g| g.elem_count()).sum());
+    for g in grads {
+        v.extend(g.flatten_all()?.to_vec1::<f32>()?);
+    }
+    Ok(v)
 }
 
 /// Rescale `g` to L2 norm at most `max_norm` (one norm over all of it, as PyTorch's
