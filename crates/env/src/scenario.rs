@@ -62,8 +62,8 @@ pub struct ScenarioParams {
 
 /// Softening of the goal-direction feature, m: below this distance it is linear in the offset
 /// (slope 1 / 0.01 m), above it a unit vector. A tenth of the 5 cm a MADDPG actor was measured
-/// to rest short of its landmark (docs/experiments/what-limits-meta-at-beta-1.md, "What the gap to the scripted
-/// controller is made of").
+/// to rest short of its landmark (docs/experiments/what-limits-meta-at-beta-1.md, "What the gap
+/// is made of").
 pub const GOAL_DIRECTION_SCALE: f64 = 0.01;
 
 /// Extra observation floats per agent with `goal_direction`: the softened direction's x and y.

@@ -3,13 +3,13 @@
 //!
 //! Why: a plain MADDPG actor comes to rest 3-6 cm short of its landmark, because its critic does
 //! not resolve the +0.009 of return that the last few centimetres are worth
-//! (docs/experiments/what-limits-meta-at-beta-1.md, "What the gap to the scripted controller is
-//! made of"). With the `pd` prior the actor's output is a residual on a PD law towards the agent's
+//! (docs/experiments/what-limits-meta-at-beta-1.md, "What the gap is made of"). With the `pd`
+//! prior the actor's output is a residual on a PD law towards the agent's
 //! own landmark, `KP * r_i - KD * v_i` (the scripted controller's gains): resting off the landmark
 //! then needs the MLP to cancel a non-zero term, and the place the actor rests without any push is
 //! the landmark itself. Measured (10 seeds, beta 1): the learned MLP does cancel it, and the agents
 //! still rest 3-5 cm short; what the prior buys is a better policy at the paper's budget, not
-//! precision (docs/experiments/can-a-pd-or-scripted-prior-help-finetuning.md, "A PD output prior").
+//! precision (docs/experiments/can-a-pd-or-scripted-prior-help-finetuning.md).
 //! Residual policies on a hand-written controller: Silver et al. 2018 ("Residual Policy Learning"),
 //! Johannink et al. 2019 ("Residual Reinforcement Learning for Robot Control"). The prior has no
 //! parameters, so the parameter layout, Adam, Reptile and the checkpoints' tensors are unchanged;

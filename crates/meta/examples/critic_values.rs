@@ -7,8 +7,7 @@
 //!
 //!   cargo run --release -p chrono-meta --example critic_values -- CKPT TASK BETA
 //!
-//! Used in docs/experiments/what-limits-meta-at-beta-1.md, "What the gap to the scripted
-//! controller is made of".
+//! Used in docs/experiments/what-limits-meta-at-beta-1.md, "What the gap is made of".
 use chrono_env::{EnvConfig, Rollout, Task};
 use chrono_maddpg::{Batch, Maddpg, MaddpgConfig};
 use chrono_meta::EvalConfig;
