@@ -12,6 +12,11 @@ use crate::stats;
 use crate::tables::{bootstrap_rng, compute_table, last_step, MethodRow, TableSpec, TaskTable};
 use std::fmt::Write as _;
 
+/// What the paper's RANDOM is, said wherever a table has its row: fine-tuning from random initial
+/// weights, which the uniform-random reference policy ("random actions") is not.
+pub const RANDOM_CAPTION: &str =
+    "RANDOM (the paper's baseline) is fine-tuning from random initial weights, not the uniform random actions of the reference rows.";
+
 fn seeds_phrase(rows: &[MethodRow]) -> String {
     match rows.first() {
         Some(r) if rows.iter().all(|x| x.n_seeds == r.n_seeds) => {
@@ -41,6 +46,10 @@ pub fn render_table(t: &TaskTable, spec: &TableSpec) -> Result<String> {
         seeds_phrase(&t.rows)
     )
     .ok();
+    if t.rows.iter().any(|r| r.method == "RANDOM") {
+        // The paper's name for its baseline sits beside the uniform-random reference policy.
+        writeln!(s, "{RANDOM_CAPTION}").ok();
+    }
     if let Some((lo, hi)) = score_ends(&t.references) {
         writeln!(
             s,
