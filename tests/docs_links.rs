@@ -271,7 +271,7 @@ fn every_relative_link_in_the_docs_points_at_something_that_exists() {
                     broken.push(format!("{name}:{}: ({target}): {path} does not exist", n + 1));
                     continue;
                 }
-                if anchor.is_empty() || !dest.is_file() || !dest.extension().is_some_and(|x| x == "md") {
+                if anchor.is_empty() || !dest.is_file() || dest.extension().is_none_or(|x| x != "md") {
                     continue;
                 }
                 let slugs = anchors.entry(dest.clone()).or_insert_with(|| {
