@@ -110,19 +110,20 @@ pub fn run(a: Args) -> Result<()> {
         }
         Some(Ending::NotStarted { signal, removed }) => crate::exit_not_started(signal, dir, removed),
         Some(Ending::Finished { last, secs, .. }) => {
-            println!(
-                "fine-tuned {} on task {} for {} {} ({} env steps, {} updates) in {secs:.1} s: eval return {:.2} +- {:.2} {}; {}",
+            let fields = [
                 from,
-                outcome.task,
-                last.episodes,
-                outcome.unit.name(),
-                last.env_steps,
-                last.updates,
-                last.eval.mean,
-                last.eval.ci95,
+                outcome.task.to_string(),
+                last.episodes.to_string(),
+                outcome.unit.name().to_string(),
+                last.env_steps.to_string(),
+                last.updates.to_string(),
+                format!("{secs:.1}"),
+                format!("{:.2}", last.eval.mean),
+                format!("{:.2}", last.eval.ci95),
                 yardsticks(dir, &outcome.curve, true),
-                outcome.curve.display()
-            );
+                outcome.curve.display().to_string(),
+            ];
+            println!("{}", crate::summary::fill(crate::summary::EVAL, &fields));
             Ok(())
         }
     }

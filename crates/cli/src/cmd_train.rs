@@ -94,19 +94,20 @@ pub fn run(a: Args) -> Result<()> {
         }
         Some(Ending::NotStarted { signal, removed }) => crate::exit_not_started(signal, dir, removed),
         Some(Ending::Finished { last, secs, env_steps }) => {
-            println!(
-                "{} {}, {} env steps, {} updates in {secs:.1} s: {:.0} env steps/s, {:.0} updates/s; eval return {:.2} +- {:.2} {}; run in {}",
-                last.episodes,
-                outcome.unit.name(),
-                last.env_steps,
-                last.updates,
-                env_steps as f64 / secs,
-                last.updates as f64 / secs,
-                last.eval.mean,
-                last.eval.ci95,
+            let fields = [
+                last.episodes.to_string(),
+                outcome.unit.name().to_string(),
+                last.env_steps.to_string(),
+                last.updates.to_string(),
+                format!("{secs:.1}"),
+                format!("{:.0}", env_steps as f64 / secs),
+                format!("{:.0}", last.updates as f64 / secs),
+                format!("{:.2}", last.eval.mean),
+                format!("{:.2}", last.eval.ci95),
                 yardsticks(dir, &dir.join(dir::TRAIN_CSV), false),
-                dir.display()
-            );
+                dir.display().to_string(),
+            ];
+            println!("{}", crate::summary::fill(crate::summary::TRAIN, &fields));
             Ok(())
         }
     }

@@ -23,6 +23,7 @@ mod cmd_tasks;
 mod cmd_train;
 #[cfg(test)]
 mod documented_commands;
+mod summary;
 mod usage;
 
 use chrono_run::signals;
