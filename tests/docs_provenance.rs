@@ -40,8 +40,14 @@ fn documents() -> Vec<PathBuf> {
 const MACHINE_PATHS: &[&str] = &["/work/", "/tmp/", "/home/", "/root/", "/Users/", "/private/var/"];
 
 /// Phrases that tell of who else used the machine instead of naming its CPU and load.
-const OTHERS: &[&str] =
-    &["shared machine", "shared with four", "other engineers", "the lead's", "later the same day", "not kept in the repository"];
+const OTHERS: &[&str] = &[
+    "shared machine",
+    "shared with four",
+    "other engineers",
+    "the lead's",
+    "later the same day",
+    "not kept in the repository",
+];
 
 /// `(file:line, what)` of every hit of `needles` (case-insensitive) in the documents.
 fn hits(needles: &[&str]) -> Vec<String> {
