@@ -1,7 +1,8 @@
-//! The README's tables retype figures measured elsewhere; each must still be there. Every
-//! decimal number in a table of a README section appears in a page that section links to, or
-//! in a page one of those links to (RESULTS.md and the generated tables under docs/figures/):
-//! a re-measured table that is not carried into the README, or a mistyped figure, fails here.
+//! The README's and RESULTS.md's tables retype figures measured elsewhere; each must still be
+//! there. Every decimal number in a table of a `## ` section of either appears in a page that
+//! section links to, or in a page one of those links to (the study pages and the generated
+//! tables under docs/figures/): a re-measured table that is not carried over, or a mistyped
+//! figure, fails here.
 use std::collections::BTreeSet;
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -61,7 +62,7 @@ fn linked(text: &str, dir: &Path) -> Vec<PathBuf> {
     out
 }
 
-/// README.md's `## ` sections: (title, text).
+/// A document's `## ` sections: (title, text).
 fn sections(readme: &str) -> Vec<(String, String)> {
     let mut out: Vec<(String, String)> = Vec::new();
     for line in readme.lines() {
@@ -90,31 +91,35 @@ fn table_rows(text: &str) -> Vec<&str> {
 }
 
 #[test]
-fn every_number_in_a_readme_table_is_in_a_page_its_section_links() {
+fn every_number_in_a_readme_or_results_table_is_in_a_page_its_section_links() {
     let root = root();
-    let readme = fs::read_to_string(root.join("README.md")).unwrap();
     let mut checked = 0;
     let mut missing = Vec::new();
-    for (title, text) in sections(&readme) {
-        let rows = table_rows(&text);
-        let numbers: BTreeSet<String> = rows.iter().flat_map(|r| decimals(r)).collect();
-        if numbers.is_empty() {
-            continue;
-        }
-        let mut pages = linked(&text, &root);
-        for page in pages.clone() {
-            let page_text = fs::read_to_string(&page).unwrap();
-            pages.extend(linked(&page_text, page.parent().unwrap()));
-        }
-        let sources: String = pages.iter().map(|p| fs::read_to_string(p).unwrap()).collect();
-        for n in &numbers {
-            if !decimals(&sources).contains(n) {
-                missing.push(format!("README.md, \"{title}\": {n}"));
+    for doc in ["README.md", "docs/RESULTS.md"] {
+        let path = root.join(doc);
+        let dir = path.parent().unwrap().to_path_buf();
+        let text = fs::read_to_string(&path).unwrap();
+        for (title, section) in sections(&text) {
+            let numbers: BTreeSet<String> = table_rows(&section).iter().flat_map(|r| decimals(r)).collect();
+            if numbers.is_empty() {
+                continue;
             }
-            checked += 1;
+            let mut pages = linked(&section, &dir);
+            for page in pages.clone() {
+                let page_text = fs::read_to_string(&page).unwrap();
+                pages.extend(linked(&page_text, page.parent().unwrap()));
+            }
+            let sources: BTreeSet<String> =
+                pages.iter().flat_map(|p| decimals(&fs::read_to_string(p).unwrap())).collect();
+            for n in &numbers {
+                if !sources.contains(n) {
+                    missing.push(format!("{doc}, \"{title}\": {n}"));
+                }
+                checked += 1;
+            }
         }
     }
-    assert!(checked >= 30, "only {checked} numbers found in the README's tables: the parsing is broken");
+    assert!(checked >= 200, "only {checked} numbers found in the tables: the parsing is broken");
     assert!(missing.is_empty(), "figures in no page the section links to:\n{}", missing.join("\n"));
 }
 
