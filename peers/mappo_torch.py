@@ -30,13 +30,11 @@ import time
 import torch
 import torch.nn as nn
 
-N, HIDDEN, STEPS = 3, 64, 25
-GAMMA, LAMBDA, CLIP, VALUE_CLIP, ENT = 0.99, 0.95, 0.2, 10.0, 0.0
-LR, EPS, MAX_NORM, EPOCHS, MINIBATCHES = 1e-3, 1e-5, 0.5, 4, 4
+from mappo_update import mlp, update
 
-
-def mlp(i: int, o: int) -> nn.Sequential:
-    return nn.Sequential(nn.Linear(i, HIDDEN), nn.ReLU(), nn.Linear(HIDDEN, HIDDEN), nn.ReLU(), nn.Linear(HIDDEN, o))
+N, STEPS = 3, 25
+GAMMA, LAMBDA = 0.99, 0.95
+LR, EPS = 1e-3, 1e-5
 
 
 def main():
@@ -107,27 +105,7 @@ def main():
         # Updates on world-steps.
         flat = lambda z: z.reshape(STEPS * w, *z.shape[2:])  # noqa: E731
         x, jo, act, logp_old, adv, ret, v_old = map(flat, (x, jo, act, logp_old, adv, ret, v_old))
-        mb = -(-STEPS * w // MINIBATCHES)
-        for _ in range(EPOCHS):
-            perm = torch.randperm(STEPS * w)
-            for k in range(0, STEPS * w, mb):
-                idx = perm[k : k + mb]
-                ad = adv[idx]
-                ad = (ad - ad.mean()) / (ad.std(unbiased=False) + 1e-8)
-                dist = torch.distributions.Normal(actor(x[idx]), log_std.exp())
-                ratio = (dist.log_prob(act[idx]).sum(-1) - logp_old[idx]).exp()
-                pl = -torch.min(ratio * ad, ratio.clamp(1 - CLIP, 1 + CLIP) * ad).mean() - ENT * dist.entropy().sum(-1).mean()
-                a_opt.zero_grad()
-                pl.backward()
-                nn.utils.clip_grad_norm_(a_params, MAX_NORM)
-                a_opt.step()
-                v = value(jo[idx])
-                vc = v_old[idx] + (v - v_old[idx]).clamp(-VALUE_CLIP, VALUE_CLIP)
-                vl = 0.5 * torch.max((v - ret[idx]) ** 2, (vc - ret[idx]) ** 2).mean()
-                v_opt.zero_grad()
-                vl.backward()
-                nn.utils.clip_grad_norm_(value.parameters(), MAX_NORM)
-                v_opt.step()
+        update(actor, log_std, value, a_opt, v_opt, a_params, x, jo, act, logp_old, adv, ret, v_old)
         steps_done += STEPS * w
         if (it + 1) % a.log_every == 0:
             print(f"iteration {it + 1}: mean training team return {returns[-1]:.2f}", flush=True)
